@@ -63,37 +63,43 @@ def error_target(name: str) -> str | None:
 
 @dataclass
 class Control:
-    """A widget and the message pane beside it."""
+    """A widget and the message pane beside it.
+
+    The message pane is created on the first message: most controls never show one, and twenty
+    idle panes per session would cost memory in every open session of a classroom.
+    """
 
     name: str
     widget: Any
-    message: pn.pane.Markdown
+    message: pn.pane.Markdown | None = None
     panel: pn.Column = field(init=False)
 
     def __post_init__(self) -> None:
-        self.panel = pn.Column(self.widget, self.message, sizing_mode="stretch_width", margin=0)
+        self.panel = pn.Column(self.widget, sizing_mode="stretch_width", margin=0)
 
     def show_error(self, text: str) -> None:
         """Show ``text`` in red beside the control."""
+        if self.message is None:
+            self.message = theme.message_pane("error", css=(f"imc-error-{css_name(self.name)[4:]}",),
+                                              sizing_mode="stretch_width")
+            self.panel.append(self.message)
         self.message.object = "⚠ " + text
         self.message.visible = True
 
     def clear(self) -> None:
         """Hide the message."""
-        if self.message.visible:
+        if self.message is not None and self.message.visible:
             self.message.visible = False
             self.message.object = ""
 
 
 def make_control(state: DashboardState, name: str, report: Callable[[str, Exception], None]) -> Control:
-    """Build the guarded widget for ``state.param[name]`` with its message pane."""
+    """Build the guarded widget for ``state.param[name]`` (its message pane comes with the first message)."""
     cls, extra = WIDGETS[name]
     widget = cls.from_param(state.param[name], css_classes=[css_name(name)], sizing_mode="stretch_width",
                             margin=(2, 10), **extra)
     widget.set_guard(lambda _prop, value: check_value(state, name, value), lambda err: report(name, err))
-    message = theme.message_pane("error", css=(f"imc-error-{css_name(name)[4:]}",), visible=False,
-                                 sizing_mode="stretch_width")
-    return Control(name, widget, message)
+    return Control(name, widget)
 
 
 def make_controls(state: DashboardState, report: Callable[[str, Exception], None]) -> dict[str, Control]:

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from typing import Any
 
 import panel as pn
+from panel.links import Callback
 
 import imccore as ic
 
@@ -123,13 +124,26 @@ class GuardedIntInput(Guarded, pn.widgets.IntInput):
 
 
 class _GuardedComposite:
-    """Forward ``screen`` / ``on_reject`` to the inner slider and input of an editable slider."""
+    """Forward ``screen`` / ``on_reject`` to the inner slider and input of an editable slider.
+
+    Also frees the editable slider when its last view goes: Panel's editable sliders register a
+    ``jscallback`` on their number input whose ``args`` hold the inner slider, which watches the
+    editable slider, which holds the input. The registry (``panel.links.Callback.registry``) is a
+    ``WeakKeyDictionary`` keyed by that input, so its value keeps its own key alive and every closed
+    session's widgets, state and figures would stay in memory (Panel 1.9).
+    """
 
     def set_guard(self, screen: Screen | None, on_reject: Reject | None) -> None:
         """Install the application's screen and rejection callback on the inner widgets."""
         for inner in (self._slider, self._value_edit):  # type: ignore[attr-defined]
             inner.screen = screen
             inner.on_reject = on_reject
+
+    def _cleanup(self, root: Any = None) -> None:
+        super()._cleanup(root)  # type: ignore[misc]
+        edit = self._value_edit  # type: ignore[attr-defined]
+        if not edit._models:
+            Callback.registry.pop(edit, None)
 
 
 class GuardedEditableFloatSlider(_GuardedComposite, pn.widgets.EditableFloatSlider):
@@ -147,7 +161,16 @@ class GuardedEditableIntSlider(_GuardedComposite, pn.widgets.EditableIntSlider):
 
 
 class GuardedSelect(Guarded, pn.widgets.Select):
-    """Select that screens client values (an unknown option is rejected, not logged as a traceback)."""
+    """Select that screens client values (an unknown option is rejected, not logged as a traceback).
+
+    An empty string is rejected too: Panel would read it as the first option, which a browser never
+    sends for a select whose options have names.
+    """
+
+    def _check_event(self, key: str, value: Any) -> None:
+        if key == "value" and value == "" and "" not in self.labels:
+            raise ic.ParameterError(self._label(), value, "must be one of the listed options")
+        super()._check_event(key, value)
 
     def set_guard(self, screen: Screen | None, on_reject: Reject | None) -> None:
         """Install the application's screen and rejection callback."""

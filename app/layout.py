@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING, Any
 import panel as pn
 from bokeh.document import Document
 from bokeh.io import curdoc
+from panel.pane import LaTeX
+from panel.pane.markup import HTMLBasePane
 
 from . import theme
 from .downloads import download_buttons
@@ -16,22 +18,13 @@ if TYPE_CHECKING:
     from .dashboard import Dashboard
 
 TITLE = "IMC-PID tuning with the exact dead time"
+PRESETS_TITLE = "The paper's worked examples (its Table 2): load one; printed and recomputed values side by side"
 
 
-#: Card stylesheet: compact header, readable title.
-CARD_CSS = """
-.card-header { padding: 2px 8px; }
-.card-title { font-size: 1.02em; margin: 2px 0; }
-"""
 SECTION_CSS = """
 .card-header { padding: 0 6px; background-color: #eef3f8; }
 .card-title { font-size: 0.98em; margin: 3px 0; color: #0b3c66; }
 """
-
-
-def _card(title: str, *objects: Any, css: str, flex: str = "1 1 auto", **kw: Any) -> pn.Card:
-    return pn.Card(*objects, title=title, collapsible=False, hide_header=not title, sizing_mode="stretch_width",
-                   css_classes=[css], styles={"flex": flex}, margin=(5, 5), stylesheets=[CARD_CSS], **kw)
 
 
 def _section(title: str, *objects: Any, collapsed: bool = False, css: str = "") -> pn.Card:
@@ -53,27 +46,27 @@ def sidebar(d: Dashboard) -> list[Any]:
                      pn.FlexBox(*download_buttons(d.current), flex_wrap="wrap"),
                      theme.message_pane("hint", "Plots: the save tool in each plot's toolbar writes a PNG."),
                      css="imc-section-share")
-    return [d.general_error, model, tuning, plant, display, share]
+    # Text panes are never page roots (see DashboardTemplate._settle_text_panes).
+    return [pn.Column(d.general_error, sizing_mode="stretch_width", margin=0), model, tuning, plant, display, share]
 
 
 def main_area(d: Dashboard) -> list[Any]:
     """The views: two columns (responses left, controller and robustness right) that stack on narrow screens."""
     p = d.plots
-    setpoint = _card("", p.setpoint.y, p.setpoint.u, css="imc-view-setpoint")
-    disturbance = _card("", p.load.y, p.output.y, css="imc-view-disturbance")
-    bode = _card("", p.bode.mag, p.bode.phase, css="imc-view-bode")
-    controller = _card("Controller", d.card.tuning_panel(), d.card.robustness_panel(), css="imc-tuning-card")
-    tradeoff = _card("", p.tradeoff.fig, css="imc-view-tradeoff")
-    nyquist = _card("", p.nyquist.fig, css="imc-view-nyquist")
+    setpoint = theme.box("", p.setpoint.y, p.setpoint.u, css="imc-view-setpoint")
+    disturbance = theme.box("", p.load.y, p.output.y, css="imc-view-disturbance")
+    bode = theme.box("", p.bode.mag, p.bode.phase, css="imc-view-bode")
+    controller = theme.box("Controller", d.card.tuning_panel(), d.card.robustness_panel(), css="imc-tuning-card")
+    tradeoff = theme.box("", p.tradeoff.fig, css="imc-view-tradeoff")
+    nyquist = theme.box("", p.nyquist.fig, css="imc-view-nyquist")
     left = pn.Column(setpoint, disturbance, bode, sizing_mode="stretch_width", styles={"flex": "3 1 470px"},
                      margin=0)
     right = pn.Column(controller, tradeoff, nyquist, sizing_mode="stretch_width", styles={"flex": "2 1 350px"},
                       margin=0)
-    presets = _card("The paper's worked examples (its Table 2): load one; printed and recomputed values side by side",
-                    preset_panel(d.load_preset), css="imc-view-presets", flex="1 1 100%")
+    presets = theme.box(PRESETS_TITLE, preset_panel(d.load_preset), css="imc-view-presets", flex="1 1 100%")
     grid = pn.FlexBox(left, right, presets, flex_wrap="wrap", align_content="flex-start", align_items="flex-start",
                       sizing_mode="stretch_width")
-    return [d.card.kpis, grid]
+    return [pn.Column(d.card.kpis, sizing_mode="stretch_width", margin=0), grid]
 
 
 class DashboardTemplate(pn.template.BootstrapTemplate):
@@ -81,6 +74,10 @@ class DashboardTemplate(pn.template.BootstrapTemplate):
 
     Bokeh recomputes a document's model graph whenever a root or a JS callback is added; freezing
     the document while the page's models are added does it once (a session starts about twice as fast).
+
+    The page has no busy indicator: Panel's is process-wide (``pn.state.busy``), so every session's
+    spinner would turn on while *any* session computes, and each change would patch every open
+    session's document, a cost that grows with the number of sessions.
     """
 
     def server_doc(self, doc: Document | None = None, title: str | None = None, location: bool | Any = True
@@ -88,7 +85,23 @@ class DashboardTemplate(pn.template.BootstrapTemplate):
         """Add the page to ``doc`` (default: the current document), with model bookkeeping batched."""
         doc = doc or pn.state.curdoc or curdoc()
         with doc.models.freeze():
-            return super().server_doc(doc, title=title, location=location)
+            doc = super().server_doc(doc, title=title, location=location)
+        with doc.models.freeze():  # the models know their document only now
+            self._settle_text_panes()
+        return doc
+
+    def _settle_text_panes(self) -> None:
+        """Re-send every text pane once while the document is frozen.
+
+        Panel swaps a text pane's stylesheet models for equal new ones on its first update after the
+        page is built; each swap makes Bokeh recompute the whole document's model graph (about 0.1 s
+        each here), so without this a session's first change would take about half a second.
+        Page roots are left alone: re-sending one breaks the page's root placement.
+        """
+        for root in (*self.main, *self.sidebar):
+            for pane in root.select(lambda obj: isinstance(obj, (HTMLBasePane, LaTeX))):
+                if pane is not root:
+                    pane.param.trigger("object")
 
 
 def build_layout(d: Dashboard, template: bool = True) -> Any:

@@ -80,13 +80,11 @@ def preset_panel(load: Callable[[PaperExample], None]) -> pn.FlexBox:
                                    width=170)
         button.on_click(lambda _event, ex=ex: load(ex))
         info = rule_line(ex)
-        cards.append(pn.Card(
-            theme.message_pane("hint", info, margin=(0, 5)),
-            button,
-            theme.table_pane(comparison_table(ex), css=("imc-presets",)),
-            title=ex.title, collapsible=False, sizing_mode="stretch_width", min_width=330,
-            styles={"flex": "1 1 45%"}, css_classes=["imc-preset-card"],
-        ))
+        cards.append(theme.box(ex.title,
+                               theme.message_pane("hint", info, margin=(0, 5)),
+                               button,
+                               theme.table_pane(comparison_table(ex), css=("imc-presets",)),
+                               css="imc-preset-card", flex="1 1 45%", min_width=330))
     return pn.FlexBox(*cards, flex_wrap="wrap", sizing_mode="stretch_width", gap="10px")
 
 

@@ -94,15 +94,16 @@ def serve(port: int | None = None, factory: Callable[..., Any] | None = None, **
     served.thread = pn.serve({APP_PATH: app}, port=served.port, address="127.0.0.1", show=False, threaded=True,
                              start=True, websocket_origin=[f"127.0.0.1:{served.port}", f"localhost:{served.port}"],
                              title="IMC-PID tuning")
-    _wait_until_up(served)
+    wait_until_up(served.port)
     return served
 
 
-def _wait_until_up(served: ServedApp, timeout: float = 30.0) -> None:
+def wait_until_up(port: int, timeout: float = 30.0) -> None:
+    """Wait until a server accepts connections on ``127.0.0.1:port``."""
     deadline = time.monotonic() + timeout
     while True:
         try:
-            with socket.create_connection(("127.0.0.1", served.port), timeout=1):
+            with socket.create_connection(("127.0.0.1", port), timeout=1):
                 return
         except OSError:
             if time.monotonic() > deadline:

@@ -6,6 +6,8 @@ between the PID loop and the ideal IMC loop so the plots also read in grey scale
 
 from __future__ import annotations
 
+import html
+
 #: Okabe-Ito colours by name.
 OKABE_ITO = {
     "black": "#000000",
@@ -71,3 +73,30 @@ def table_pane(text: str = "", css: tuple[str, ...] = (), **kw: object):
     kw.setdefault("margin", (0, 5))
     return pn.pane.HTML(text, stylesheets=[TABLE_CSS], css_classes=["imc-table", *css], sizing_mode="stretch_width",
                         **kw)
+
+
+#: A view's box: a plain Column styled as a card (a Panel Card costs a session about four times the
+#: memory of a Column, for a header and a collapse button these views do not use).
+BOX_STYLES = {"border": "1px solid #dfe3e8", "border-radius": "6px", "background": "#ffffff"}
+BOX_TITLE_CSS = """
+:host { width: 100%; }
+.imc-box-title { font-size: 1.02em; font-weight: 600; padding: 3px 8px; border-bottom: 1px solid #dfe3e8;
+                 background: #f7f9fb; border-radius: 6px 6px 0 0; }
+"""
+
+
+def box_title(title: str):
+    """The title strip of a :func:`box`."""
+    import panel as pn
+
+    return pn.pane.HTML(f'<div class="imc-box-title">{html.escape(title)}</div>', stylesheets=[BOX_TITLE_CSS],
+                        sizing_mode="stretch_width", margin=0)
+
+
+def box(title: str, *objects: object, css: str, flex: str = "1 1 auto", **kw: object):
+    """A view in a bordered box, with an optional title strip."""
+    import panel as pn
+
+    head = [box_title(title)] if title else []
+    return pn.Column(*head, *objects, sizing_mode="stretch_width", css_classes=[css, "imc-box"],
+                     styles={"flex": flex, **BOX_STYLES}, margin=(5, 5), **kw)
