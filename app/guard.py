@@ -56,7 +56,10 @@ class Guarded:
             else:
                 accepted[key] = value
         if accepted:
-            super()._process_events(accepted)  # type: ignore[misc]
+            # One hold for everything the event sets off (the composite slider's own syncing, the
+            # state, every view): one PATCH-DOC to the browser instead of one per changed widget.
+            with pn.io.hold():
+                super()._process_events(accepted)  # type: ignore[misc]
 
     def _check_event(self, key: str, value: Any) -> None:
         if isinstance(value, str) and len(value) > MAX_CLIENT_TEXT:

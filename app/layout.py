@@ -111,5 +111,5 @@ def build_layout(d: Dashboard, template: bool = True) -> Any:
         return pn.Row(side, pn.Column(*main_area(d), sizing_mode="stretch_width"), sizing_mode="stretch_width")
     return DashboardTemplate(
         title=TITLE, sidebar=sidebar(d), main=main_area(d), header_background=theme.ACCENT,
-        sidebar_width=theme.SIDEBAR_WIDTH,
+        sidebar_width=theme.SIDEBAR_WIDTH, busy_indicator=None,
     )

@@ -53,6 +53,14 @@ def _legend(fig: figure, items: list[tuple[str, Any]]) -> Legend:
     return legend
 
 
+def wire(**columns: Any) -> dict[str, np.ndarray]:
+    """ColumnDataSource data in float32: half the bytes per update, and 7 digits are beyond any screen.
+
+    The downloads use the full-precision snapshot, never these columns.
+    """
+    return {name: np.asarray(values, dtype=np.float32) for name, values in columns.items()}
+
+
 def _empty(*names: str) -> dict[str, list[float]]:
     return {n: [] for n in names}
 
@@ -88,7 +96,7 @@ class ResponsePlots:
         """Plot the snapshot's responses of this kind."""
         for source, responses in ((self.pid, snapshot.analysis.feedback), (self.imc, snapshot.analysis.imc)):
             resp = responses[self.kind]
-            source.data = {"t": resp.t, "y": resp.y, "u": resp.u} if self.u is not None else {"t": resp.t, "y": resp.y}
+            source.data = wire(t=resp.t, y=resp.y, u=resp.u) if self.u is not None else wire(t=resp.t, y=resp.y)
 
 
 class SetpointPlots(ResponsePlots):
@@ -113,7 +121,7 @@ class SetpointPlots(ResponsePlots):
                                                              strict=True)):
             if i < len(overlays):
                 ov = overlays[i]
-                source.data = {"t": ov.response.t, "y": ov.response.y, "u": ov.response.u}
+                source.data = wire(t=ov.response.t, y=ov.response.y, u=ov.response.u)
                 lam = f", λ = {ov.lam:.3g}" if ov.lam is not None else ""
                 item.label = value(f"{ov.rule}{lam}")
                 renderer.visible = item.visible = True
@@ -148,7 +156,7 @@ class BodePlots:
     def show(self, snapshot: Snapshot) -> None:
         """Plot the snapshot's loop frequency response and margins."""
         fr, mg = snapshot.analysis.frequency, snapshot.analysis.margins
-        self.source.data = {"w": fr.omega, "db": fr.magnitude_db, "phase": fr.phase_deg}
+        self.source.data = wire(w=fr.omega, db=fr.magnitude_db, phase=fr.phase_deg)
         low, high = view_window(snapshot)
         self.mag.x_range.update(start=low, end=high)
         inside = (fr.omega >= low) & (fr.omega <= high)
@@ -199,12 +207,12 @@ class NyquistPlot:
         fr, mg = snapshot.analysis.frequency, snapshot.analysis.margins
         keep = (np.abs(fr.L) <= NYQUIST_CLIP) & (fr.omega <= view_window(snapshot)[1])
         re, im = np.where(keep, fr.L.real, np.nan), np.where(keep, fr.L.imag, np.nan)
-        self.source.data = {"re": re, "im": im, "w": fr.omega}
+        self.source.data = wire(re=re, im=im, w=fr.omega)
         ms = _finite(mg.ms)
         if ms is not None and ms > 0:
             phi = np.linspace(0.0, 2 * np.pi, MS_CIRCLE_POINTS)
             r = 1.0 / ms
-            self.circle.data = {"x": -1.0 + r * np.cos(phi), "y": r * np.sin(phi)}
+            self.circle.data = wire(x=-1.0 + r * np.cos(phi), y=r * np.sin(phi))
             self.label.data = {"x": [-1.0 + r * 0.75], "y": [r * 0.75], "text": [f"Ms = {ms:.3g}"]}
         else:
             self.circle.data = _empty("x", "y")

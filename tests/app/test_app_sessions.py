@@ -15,6 +15,7 @@ import bokeh.document.models as bokeh_models
 import panel as pn
 import panel.models  # noqa: F401 - bokeh.client needs Panel's models to read the document
 import pytest
+from app_client import Client, wait_for
 from bokeh.client import pull_session
 from bokeh.document import Document
 from panel.io.state import set_curdoc
@@ -78,3 +79,21 @@ def test_a_change_does_not_recompute_the_document(monkeypatch):
         dash.state.rule = "imc-c"
     assert dash.snapshot.tuning.rule.key == "imc-c"
     assert len(recomputes) == built, "a change made Bokeh recompute the whole document"
+
+
+def test_a_change_leaves_other_sessions_untouched(served):
+    """No process-wide state reaches other documents (Panel's busy indicator would patch every session)."""
+    active, idle = Client(served), Client(served)
+    try:
+        other_events = []
+        idle.dashboard.document.on_change(lambda event: other_events.append(event))
+        updates = active.dashboard.updates
+        for lam in (2.4, 2.8):
+            active.send(active.slider("lam"), value=lam)
+            active.wait_updates(updates + 1)
+            updates = active.dashboard.updates
+        wait_for(lambda: active.dashboard.snapshot.tuning.lam == 2.8, what="the active session's update")
+        assert other_events == []
+    finally:
+        active.close()
+        idle.close()
