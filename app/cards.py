@@ -12,7 +12,7 @@ import panel as pn
 
 import imccore as ic
 
-from . import theme
+from . import panes, theme
 from .engine import Snapshot
 
 #: Display names and units of :meth:`imccore.PID.in_form` keys; ``{t}`` is the time unit.
@@ -155,13 +155,13 @@ class TuningCard:
     """Controller parameters, formulas, margins and metrics of the current tuning."""
 
     def __init__(self) -> None:
-        self.kpis = pn.pane.HTML("", stylesheets=[KPI_CSS], sizing_mode="stretch_width", margin=(4, 5),
+        self.kpis = panes.HTML("", stylesheets=[KPI_CSS], sizing_mode="stretch_width", margin=(4, 5),
                                  css_classes=["imc-kpis"])
-        self.title = pn.pane.Markdown("", margin=(0, 5), css_classes=["imc-card-title"])
-        self.badge = pn.pane.HTML("", stylesheets=[theme.BADGE_CSS], margin=(0, 5), css_classes=["imc-badge-pane"])
-        self.model = pn.pane.LaTeX("", margin=(0, 5), styles={"overflow-x": "auto"}, sizing_mode="stretch_width")
+        self.title = panes.Markdown("", margin=(0, 5), css_classes=["imc-card-title"])
+        self.badge = panes.HTML("", stylesheets=[theme.BADGE_CSS], margin=(0, 5), css_classes=["imc-badge-pane"])
+        self.model = panes.LaTeX("", margin=(0, 5), styles={"overflow-x": "auto"}, sizing_mode="stretch_width")
         self.params = theme.table_pane(css=("imc-params",))
-        self.formulas = pn.pane.LaTeX("", margin=(0, 5), styles={"overflow-x": "auto", "font-size": "0.9em"},
+        self.formulas = panes.LaTeX("", margin=(0, 5), styles={"overflow-x": "auto", "font-size": "0.9em"},
                                       sizing_mode="stretch_width", css_classes=["imc-formulas"])
         self.source = theme.message_pane("hint", margin=(0, 5))
         self.margins = theme.table_pane(css=("imc-margins",))

@@ -17,7 +17,7 @@ from panel.io.state import set_curdoc
 
 import imccore as ic
 
-from . import engine, theme
+from . import engine, panes, theme
 from .cards import TuningCard
 from .controls import error_target, fit_range, make_controls, rule_options
 from .guard import install_log_filter
@@ -85,11 +85,11 @@ class Dashboard:
         self._adjusting = False
         self.plots = Plots()
         self.card = TuningCard()
-        self.general_error = pn.pane.Alert("", alert_type="danger", visible=False, css_classes=["imc-error-general"],
+        self.general_error = panes.Alert("", alert_type="danger", visible=False, css_classes=["imc-error-general"],
                                            sizing_mode="stretch_width", margin=(0, 5))
         self.lam_hint = theme.message_pane("hint", css=("imc-lam-hint",))
         self.lam_warning = theme.message_pane("warning", css=("imc-lam-warning",), visible=False)
-        self.reduced = pn.pane.LaTeX("", css_classes=["imc-reduced"], visible=False, margin=(0, 10),
+        self.reduced = panes.LaTeX("", css_classes=["imc-reduced"], visible=False, margin=(0, 10),
                                      styles={"overflow-x": "auto"}, sizing_mode="stretch_width")
         self.reduction_steps = theme.message_pane("hint", visible=False)
         self.controls = make_controls(self.state, self._report_rejection)

@@ -7,8 +7,6 @@ from typing import TYPE_CHECKING, Any
 import panel as pn
 from bokeh.document import Document
 from bokeh.io import curdoc
-from panel.pane import LaTeX
-from panel.pane.markup import HTMLBasePane
 
 from . import theme
 from .downloads import download_buttons
@@ -46,8 +44,7 @@ def sidebar(d: Dashboard) -> list[Any]:
                      pn.FlexBox(*download_buttons(d.current), flex_wrap="wrap"),
                      theme.message_pane("hint", "Plots: the save tool in each plot's toolbar writes a PNG."),
                      css="imc-section-share")
-    # Text panes are never page roots (see DashboardTemplate._settle_text_panes).
-    return [pn.Column(d.general_error, sizing_mode="stretch_width", margin=0), model, tuning, plant, display, share]
+    return [d.general_error, model, tuning, plant, display, share]
 
 
 def main_area(d: Dashboard) -> list[Any]:
@@ -66,7 +63,7 @@ def main_area(d: Dashboard) -> list[Any]:
     presets = theme.box(PRESETS_TITLE, preset_panel(d.load_preset), css="imc-view-presets", flex="1 1 100%")
     grid = pn.FlexBox(left, right, presets, flex_wrap="wrap", align_content="flex-start", align_items="flex-start",
                       sizing_mode="stretch_width")
-    return [pn.Column(d.card.kpis, sizing_mode="stretch_width", margin=0), grid]
+    return [d.card.kpis, grid]
 
 
 class DashboardTemplate(pn.template.BootstrapTemplate):
@@ -86,22 +83,7 @@ class DashboardTemplate(pn.template.BootstrapTemplate):
         doc = doc or pn.state.curdoc or curdoc()
         with doc.models.freeze():
             doc = super().server_doc(doc, title=title, location=location)
-        with doc.models.freeze():  # the models know their document only now
-            self._settle_text_panes()
         return doc
-
-    def _settle_text_panes(self) -> None:
-        """Re-send every text pane once while the document is frozen.
-
-        Panel swaps a text pane's stylesheet models for equal new ones on its first update after the
-        page is built; each swap makes Bokeh recompute the whole document's model graph (about 0.1 s
-        each here), so without this a session's first change would take about half a second.
-        Page roots are left alone: re-sending one breaks the page's root placement.
-        """
-        for root in (*self.main, *self.sidebar):
-            for pane in root.select(lambda obj: isinstance(obj, (HTMLBasePane, LaTeX))):
-                if pane is not root:
-                    pane.param.trigger("object")
 
 
 def build_layout(d: Dashboard, template: bool = True) -> Any:

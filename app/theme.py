@@ -58,20 +58,20 @@ BADGE_CSS = """
 
 def message_pane(kind: str, text: str = "", css: tuple[str, ...] = (), **kw: object):
     """A small Markdown message: ``kind`` is ``"error"``, ``"hint"`` or ``"warning"``."""
-    import panel as pn
+    from . import panes
 
     style = {"error": ERROR_STYLE, "hint": HINT_STYLE, "warning": WARNING_STYLE}[kind]
     kw.setdefault("margin", (0, 10))
-    return pn.pane.Markdown(text, styles=dict(style), stylesheets=[TIGHT_CSS], css_classes=[f"imc-{kind}", *css],
+    return panes.Markdown(text, styles=dict(style), stylesheets=[TIGHT_CSS], css_classes=[f"imc-{kind}", *css],
                             **kw)
 
 
 def table_pane(text: str = "", css: tuple[str, ...] = (), **kw: object):
     """An HTML pane styled for the parameter / margin / metric tables."""
-    import panel as pn
+    from . import panes
 
     kw.setdefault("margin", (0, 5))
-    return pn.pane.HTML(text, stylesheets=[TABLE_CSS], css_classes=["imc-table", *css], sizing_mode="stretch_width",
+    return panes.HTML(text, stylesheets=[TABLE_CSS], css_classes=["imc-table", *css], sizing_mode="stretch_width",
                         **kw)
 
 
@@ -87,9 +87,9 @@ BOX_TITLE_CSS = """
 
 def box_title(title: str):
     """The title strip of a :func:`box`."""
-    import panel as pn
+    from . import panes
 
-    return pn.pane.HTML(f'<div class="imc-box-title">{html.escape(title)}</div>', stylesheets=[BOX_TITLE_CSS],
+    return panes.HTML(f'<div class="imc-box-title">{html.escape(title)}</div>', stylesheets=[BOX_TITLE_CSS],
                         sizing_mode="stretch_width", margin=0)
 
 

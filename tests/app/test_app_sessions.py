@@ -97,3 +97,23 @@ def test_a_change_leaves_other_sessions_untouched(served):
     finally:
         active.close()
         idle.close()
+
+
+@pytest.mark.parametrize("kind, texts", [
+    ("HTML", ["<b>a</b> & b", "<table><tr><td>1.833</td></tr></table>", ""]),
+    ("Markdown", ["**IMC row B** · PID · λ = 2", "⚠ value  \nsecond line", "Source: *seed*"]),
+    ("LaTeX", [r"$$k_c = \frac{1}{2}$$", r"$$G(s) = \frac{2 e^{-2s}}{10s+1}$$"]),
+    ("Alert", ["Could not compute this loop: **x**"]),
+])
+def test_text_panes_send_what_panel_renders(kind, texts):
+    """The text-only update of app.panes gives the model the text Panel's own pane renders."""
+    from app import panes
+
+    doc = Document()
+    with set_curdoc(doc):
+        pane = getattr(panes, kind)("start")
+        model = pane.get_root(doc)
+        for text in texts:
+            pane.object = text
+            reference = getattr(pn.pane, kind)(text).get_root(Document())
+            assert model.text == reference.text
