@@ -10,7 +10,10 @@ does less work than imccore, which also returns u), ``frequency_response`` on 50
 ``stability_margins``, the same metrics.
 
 Both are compared with the fine-step reference simulation of the tests (RK4, exact delay).
-Prints medians and the ratio, measured in the same run.
+Prints medians (and minima) and the ratio, measured in the same run. BLAS runs single-threaded
+(``OPENBLAS_NUM_THREADS=OMP_NUM_THREADS=1`` unless already set, before numpy is imported), as in
+the server deployment: threaded BLAS on these small products only adds stalls when another
+process holds a core.
 
     python benchmarks/bench_core.py [--runs 200] [--json out.json]
 """
@@ -19,14 +22,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import sys
 import time
 from pathlib import Path
 
-import control
-import numpy as np
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import control  # noqa: E402
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -96,13 +103,14 @@ def max_error(t: np.ndarray, y: np.ndarray, ref: tuple[np.ndarray, np.ndarray]) 
     return float(np.max(np.abs(y - np.interp(t, *ref))))
 
 
-def median_ms(fn, runs: int) -> float:
+def timing_ms(fn, runs: int) -> tuple[float, float]:
+    """Median and minimum wall time of ``fn`` over ``runs`` calls (ms)."""
     samples = []
     for _ in range(runs):
         start = time.perf_counter()
         fn()
         samples.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(samples)
+    return 1e3 * statistics.median(samples), 1e3 * min(samples)
 
 
 def main() -> int:
@@ -121,17 +129,19 @@ def main() -> int:
 
     for _ in range(20):  # warm caches before timing
         ours()
-    t_ours = median_ms(ours, args.runs)
-    t_base = median_ms(lambda: baseline(horizons), max(10, args.runs // 10))
+    t_ours, min_ours = timing_ms(ours, args.runs)
+    t_base, min_base = timing_ms(lambda: baseline(horizons), max(10, args.runs // 10))
     figures = {
         "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, Python {platform.python_version()}",
         "imccore_median_ms": t_ours, "python_control_median_ms": t_base, "speedup": t_base / t_ours,
+        "imccore_min_ms": min_ours, "python_control_min_ms": min_base,
         "imccore_max_error": err_ours, "python_control_max_error": err_base,
         "points": {kind: int(result.feedback[kind].t.size) for kind in KINDS},
     }
     print(f"dashboard update, FOPDT K=1 tau=10 theta=2, {RULE} lambda={LAM}")
-    print(f"  imccore          median {t_ours:8.3f} ms   max |y - ref| {err_ours:.2e}")
-    print(f"  python-control   median {t_base:8.3f} ms   max |y - ref| {err_base:.2e}   (Padé(10), y only)")
+    print(f"  imccore          median {t_ours:8.3f} ms (min {min_ours:.3f})   max |y - ref| {err_ours:.2e}")
+    print(f"  python-control   median {t_base:8.3f} ms (min {min_base:.3f})   max |y - ref| {err_base:.2e}"
+          "   (Padé(10), y only)")
     print(f"  ratio            {t_base / t_ours:8.1f}x faster, {err_base / max(err_ours, 1e-300):.1f}x more accurate")
     if args.json:
         args.json.write_text(json.dumps(figures, indent=2))

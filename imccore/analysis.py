@@ -16,7 +16,7 @@ from .imc import IMCDesign, design
 from .lti import Rational
 from .models import ProcessModel
 from .rules import Tuning, default_lam
-from .simulate import DEFAULT_GD_TAU, KINDS, Response, feedback_responses, imc_responses
+from .simulate import DEFAULT_GD_TAU, KINDS, Response, paired_responses
 
 
 @dataclass(frozen=True)
@@ -105,13 +105,11 @@ def analyze(
     plant = tuning.model if plant is None else plant
     controller = tuning.pid.rational()
     disturbance = Rational.of([1.0], [gd_tau, 1.0])
-    feedback = feedback_responses(plant, controller, disturbance=disturbance, kinds=kinds, t_final=t_final,
-                                  n_points=n_points)
     lam = tuning.lam if tuning.lam is not None else default_lam_for_imc(tuning)
     imc_design = ideal_imc(tuning.model, lam, imc_order or tuning.order)
-    horizons = {kind: float(resp.t[-1]) for kind, resp in feedback.items()} if t_final is None else t_final
-    imc = imc_responses(plant, tuning.model, imc_design.q, disturbance=disturbance, kinds=kinds,
-                        t_final=horizons, n_points=n_points)
+    # The IMC structure on the PID loop's horizons (and, without mismatch, on its grids).
+    feedback, imc = paired_responses(plant, controller, tuning.model, imc_design.q, disturbance=disturbance,
+                                     kinds=kinds, t_final=t_final, n_points=n_points)
     frequency, loop_margins = frequency_analysis(plant, controller)
     return Analysis(
         tuning=tuning, plant=plant, controller=controller, feedback=feedback, imc=imc, imc_design=imc_design,

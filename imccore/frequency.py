@@ -412,8 +412,9 @@ def frequency_data(
     return _frequency_data(_make_loop(plant, controller), n_points, omega)
 
 
-def _frequency_data(loop: _Loop, n_points: int, omega: ArrayLike | None) -> FrequencyData:
-    low, high = _band(loop)
+def _frequency_data(loop: _Loop, n_points: int, omega: ArrayLike | None,
+                    band: tuple[float, float] | None = None) -> FrequencyData:
+    low, high = _band(loop) if band is None else band
     w_low = 1e-2 * low
     if omega is None:
         n = check_int("n_points", n_points, 2, 100000)
@@ -472,11 +473,12 @@ def margins(plant: ProcessModel, controller: Rational) -> Margins:
 def frequency_analysis(plant: ProcessModel, controller: Rational, n_points: int = 500) -> tuple[FrequencyData, Margins]:
     """``(frequency_data(plant, controller, n_points), margins(plant, controller))`` from one loop build."""
     loop = _make_loop(plant, controller)
-    return _frequency_data(loop, n_points, None), _margins(loop)
+    band = _band(loop)
+    return _frequency_data(loop, n_points, None, band), _margins(loop, band)
 
 
-def _margins(loop: _Loop) -> Margins:
-    omega, lr, phase_end = _scan_grid(loop)
+def _margins(loop: _Loop, band: tuple[float, float] | None = None) -> Margins:
+    omega, lr, phase_end = _scan_grid(loop, band)
     l_exact = lr * loop.delay(omega) if loop.theta > 0.0 else lr
     mag = np.abs(lr)
     gc, l_gc, pc, l_pc, downward = (a.tolist() for a in _crossovers(loop, omega, mag, l_exact, phase_end))
@@ -548,14 +550,14 @@ def _rational_phase(loop: _Loop, w: FloatArray, lr: ComplexArray, w_low: float, 
 # --------------------------------------------------------------------------------------------------------------
 
 
-def _scan_grid(loop: _Loop) -> tuple[FloatArray, ComplexArray, float]:
+def _scan_grid(loop: _Loop, band: tuple[float, float] | None = None) -> tuple[FloatArray, ComplexArray, float]:
     """Scan frequencies, the rational response there, and the end of the range scanned for phase crossovers.
 
     A log grid (40 points per decade) spans two decades beyond every loop feature. With a dead time, points
     ``0.5 / theta`` apart are added from where the log grid gets coarser than that in ``w theta`` up to two
     phase turns past the last frequency where ``|L|`` still matters (see :func:`_last_relevant_frequency`).
     """
-    low, high = _band(loop)
+    low, high = _band(loop) if band is None else band
     w_lo, w_hi = 1e-2 * low, 1e2 * high
     n_log = max(int(math.ceil(_POINTS_PER_DECADE * math.log10(w_hi / w_lo))) + 1, 2)
     w_log = _log_grid(w_lo, w_hi, n_log)
@@ -693,17 +695,16 @@ def _newton_in_brackets(
     powers, coeffs = _value_and_derivative_matrix(loop)
     with np.errstate(divide="ignore", invalid="ignore"):
         x = lo + f_lo / (f_lo - f_hi) * (hi - lo)
-    x = np.where((x >= lo) & (x <= hi), x, 0.5 * (lo + hi))
-    for _ in range(_FAST_STEPS):
-        f, df, d2f, _ = _crossing_function(loop, x, is_gain, powers, coeffs)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where((x >= lo) & (x <= hi), x, 0.5 * (lo + hi))
+        for _ in range(_FAST_STEPS):
+            f, df, d2f, _ = _crossing_function(loop, x, is_gain, powers, coeffs)
             step = 2.0 * f * df / (2.0 * df * df - f * d2f)  # Halley: cubic convergence
-        x_new = x - step
-        if not ((x_new >= lo) & (x_new <= hi)).all():  # also catches NaN steps
-            break
-        if (np.abs(step) <= _FINAL_STEP * x).all():
-            return x_new, loop(x_new)
-        x = x_new
+            x_new = x - step
+            if not ((x_new >= lo) & (x_new <= hi)).all():  # also catches NaN steps
+                break
+            if (np.abs(step) <= _FINAL_STEP * x).all():
+                return x_new, loop(x_new)
+            x = x_new
     return _safeguarded_newton(loop, lo, hi, f_lo, f_hi, is_gain, powers, coeffs)
 
 

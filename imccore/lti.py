@@ -16,6 +16,8 @@ FloatArray = NDArray[np.float64]
 
 def as_poly(p: ArrayLike) -> FloatArray:
     """Coefficients as a 1-D float array with leading zeros removed (never empty)."""
+    if isinstance(p, np.ndarray) and p.dtype == np.float64 and p.ndim == 1 and p.size and p[0] != 0.0:
+        return p  # already trimmed: the common case, without a copy
     arr = np.atleast_1d(np.asarray(p, dtype=float))
     nonzero = np.flatnonzero(arr)
     if nonzero.size == 0:
@@ -25,18 +27,22 @@ def as_poly(p: ArrayLike) -> FloatArray:
 
 def poly_mul(*polys: ArrayLike) -> FloatArray:
     """Product of polynomials."""
-    out = np.ones(1)
-    for p in polys:
+    if not polys:
+        return np.ones(1)
+    out = np.array(polys[0], dtype=float, ndmin=1)  # a copy: the result never aliases an argument
+    for p in polys[1:]:
         out = np.convolve(out, np.asarray(p, dtype=float))
     return as_poly(out)
 
 
 def poly_add(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Sum of two polynomials of any degrees."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    n = max(a.size, b.size)
-    return as_poly(np.pad(a, (n - a.size, 0)) + np.pad(b, (n - b.size, 0)))
+    a = np.atleast_1d(np.asarray(a, dtype=float))
+    b = np.atleast_1d(np.asarray(b, dtype=float))
+    out = np.zeros(max(a.size, b.size))
+    out[out.size - a.size:] += a
+    out[out.size - b.size:] += b
+    return as_poly(out)
 
 
 def poly_sub(a: ArrayLike, b: ArrayLike) -> FloatArray:
@@ -55,9 +61,9 @@ def poly_pow(p: ArrayLike, n: int) -> FloatArray:
 def lowest_order(p: ArrayLike, tol: float = 0.0) -> int:
     """Multiplicity of the root at ``s = 0``: number of trailing (near-)zero coefficients."""
     arr = as_poly(p)
-    scale = np.max(np.abs(arr)) if arr.size else 0.0
+    limit = tol * float(np.max(np.abs(arr))) if tol else 0.0
     k = 0
-    while k < arr.size - 1 and abs(arr[arr.size - 1 - k]) <= tol * scale:
+    while k < arr.size - 1 and abs(arr[arr.size - 1 - k]) <= limit:
         k += 1
     return k
 

@@ -72,11 +72,14 @@ class Metrics:
         return out
 
 
-def _trapezoid(f: NDArray[np.float64], dt: NDArray[np.float64]) -> float:
-    """Trapezoidal integral of samples ``f`` with steps ``dt = diff(t)``."""
-    if dt.size == 0:
-        return 0.0
-    return 0.5 * float(np.dot(f[1:], dt) + np.dot(f[:-1], dt))
+def _trapezoid_weights(t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Weights ``w`` of the trapezoidal rule on the grid ``t``: ``int f dt = f @ w``."""
+    w = np.zeros(t.size)
+    if t.size > 1:
+        dt = 0.5 * (t[1:] - t[:-1])
+        w[1:] = dt
+        w[:-1] += dt
+    return w
 
 
 def _crossing_time(t: NDArray[np.float64], y: NDArray[np.float64], level: float) -> float | None:
@@ -169,18 +172,31 @@ def response_metrics(t: ArrayLike, y: ArrayLike, u: ArrayLike, *, setpoint: floa
     t_arr = np.asarray(t, dtype=float).ravel()
     y_arr = np.asarray(y, dtype=float).ravel()
     u_arr = np.asarray(u, dtype=float).ravel()
-    finite = bool(np.isfinite(y_arr).all() and np.isfinite(u_arr).all())
-    if not stable or not finite or t_arr.size == 0:
+    if not stable or t_arr.size == 0 or not _all_finite(y_arr, u_arr):
         return _unstable_metrics(t_arr, y_arr, u_arr, setpoint, kind)
+    return finite_metrics(t_arr, y_arr, u_arr, setpoint, kind)
+
+
+def finite_metrics(t_arr: NDArray[np.float64], y_arr: NDArray[np.float64], u_arr: NDArray[np.float64],
+                   setpoint: float, kind: str, step: float | None = None) -> Metrics:
+    """:func:`response_metrics` of a stable response with finite, non-empty 1-D float arrays.
+
+    ``step``: the grid is uniform with this step (the integrals are then plain sums).
+    """
     err = setpoint - y_arr
     abs_err = np.abs(err)
-    dt = t_arr[1:] - t_arr[:-1]
-    iae = _trapezoid(abs_err, dt)
-    ise = _trapezoid(err * err, dt)
-    itae = _trapezoid(t_arr * abs_err, dt)
-    abs_u = np.abs(u_arr)
-    peak_u = float(abs_u.max()) if u_arr.size else 0.0
-    tv_u = float(np.abs(u_arr[1:] - u_arr[:-1]).sum())
+    if step is None or t_arr.size < 2:
+        weights = _trapezoid_weights(t_arr)
+        iae = float(abs_err @ weights)
+        ise = float((err * err) @ weights)
+        itae = float(abs_err @ (t_arr * weights))
+    else:
+        ends = 0.5 * (abs_err[0] + abs_err[-1])
+        iae = step * (float(abs_err.sum()) - ends)
+        ise = step * (float(err @ err) - 0.5 * (err[0] * err[0] + err[-1] * err[-1]))
+        itae = step * (float(abs_err @ t_arr) - 0.5 * (t_arr[0] * abs_err[0] + t_arr[-1] * abs_err[-1]))
+    peak_u = max(float(u_arr.max()), -float(u_arr.min())) if u_arr.size else 0.0
+    tv_u = float(np.abs(np.diff(u_arr)).sum())
     t_final = float(t_arr[-1])
     if kind in DISTURBANCE_KINDS:
         peak_y = float(abs_err.max())
@@ -191,6 +207,14 @@ def response_metrics(t: ArrayLike, y: ArrayLike, u: ArrayLike, *, setpoint: floa
     return Metrics(iae=iae, ise=ise, itae=itae, overshoot=overshoot, rise_time=rise,
                    settling_time=_settling(t_arr, abs_err, SETTLING_BAND * abs(setpoint)),
                    peak_u=peak_u, tv_u=tv_u, peak_y=float(y_arr.max()), t_final=t_final, stable=True)
+
+
+def _all_finite(*arrays: NDArray[np.float64]) -> bool:
+    """Whether every value is finite (a finite sum settles it; an overflowing one is checked exactly)."""
+    with np.errstate(all="ignore"):
+        if all(math.isfinite(float(a.sum())) for a in arrays):
+            return True
+    return all(bool(np.isfinite(a).all()) for a in arrays)
 
 
 def _step_shape(t: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[float | None, float | None]:

@@ -28,7 +28,11 @@ The dead time is never replaced by a rational approximation.
 * The grid step makes the plant's dead time a whole number of steps (an exact shift); a second,
   different delay (the internal model's) is read by linear interpolation. The step also resolves
   the loop's bandwidth (``h w_b <= 0.3``), and a grid whose a-posteriori interpolation-error
-  estimate is too large is refined once.
+  estimate is too large is refined once. Short grids are simulated on the half step first (a run
+  costs mostly its fixed overhead): every other sample is the grid, estimated on those samples,
+  and the half step itself is the refinement when that is fine enough.
+* The IMC structure with the exact model has no feedback; :func:`paired_responses` simulates it
+  on the feedback loop's grids from the same matrix exponential and step-response doubling.
 * Through the delays the loop is a rational function of ``z``; its response is one recursion
   (``scipy.signal.lfilter``), on the whole loop polynomial or block by block for long delays,
   whichever is cheaper among the well-conditioned ones. Open-loop filters with several slow poles
@@ -43,16 +47,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, cast
 
 import numpy as np
-import scipy.linalg
 import scipy.signal
 from numpy.typing import NDArray
 
+try:  # the compiled core of scipy.signal.lfilter (see _lfilter)
+    from scipy.signal._sigtools import _linear_filter
+except ImportError:  # pragma: no cover - a SciPy that moved it: the public function
+    _linear_filter = None
+
 from .errors import ParameterError, check_int, check_range
 from .lti import FloatArray, Rational, as_poly, drop_s_factors, lowest_order
-from .metrics import Metrics, response_metrics
+from .metrics import Metrics, finite_metrics, response_metrics
 from .models import ProcessModel
 
 KINDS = ("setpoint", "load", "output")
@@ -150,13 +159,20 @@ def _roots(p: FloatArray) -> NDArray[np.complex128]:
     if deg == 1:
         return np.array([-p[1] / p[0]], dtype=complex)
     if deg == 2:
-        a, b, c = p
+        a, b, c = p.tolist()
         disc = complex(b * b - 4 * a * c) ** 0.5
         q = -(b + (disc if b >= 0 else -disc)) / 2
         if q == 0:
             return np.zeros(2, dtype=complex)
         return np.array([q / a, c / q], dtype=complex)
-    return np.roots(p).astype(complex)
+    zeros = 0
+    while p[deg - zeros] == 0.0:  # roots at s = 0 (p[0] != 0 ends the loop)
+        zeros += 1
+    if zeros:
+        return np.concatenate([_roots(p[: p.size - zeros]), np.zeros(zeros, dtype=complex)])
+    companion = np.eye(deg, k=-1)  # what numpy.roots does, without its argument handling
+    companion[0, :] = -p[1:] / p[0]
+    return np.linalg.eigvals(companion).astype(complex)
 
 
 def _ss_rational(r: Rational) -> _SS:
@@ -171,9 +187,8 @@ def _ss_rational(r: Rational) -> _SS:
     num_n = np.zeros(n)
     tail = num / lead if num.size <= n else num[1:] / lead
     num_n[n - tail.size:] = tail
-    a = np.zeros((n, n))
+    a = np.eye(n, k=-1)
     a[0, :] = -den_n
-    a[np.arange(1, n), np.arange(n - 1)] = 1.0
     b = np.zeros(n)
     b[0] = 1.0
     c = num_n - d * den_n
@@ -275,7 +290,7 @@ def _divide_lag(num: FloatArray, tau: float) -> FloatArray | None:
         acc = acc * root + coef
         quot[i] = acc
     rem = acc * root + num[-1]
-    if abs(rem) > _CANCEL_TOL * float(np.max(np.abs(num))):
+    if abs(rem) > _CANCEL_TOL * max(map(abs, num.tolist())):
         return None
     return quot / tau
 
@@ -296,30 +311,48 @@ class _DTF:
     """One FOH-discretised block driven by a signal ``v``: as polynomials in ``z^-1`` and as a state space.
 
     The output samples are ``(num * v - num_minus * c) / den`` where ``v`` are the input's right
-    limits at the grid points and ``c`` its jumps there (``v(t_k+) - v(t_k-)``). Equivalently
-    ``xi_k+1 = phi xi_k + g_v v_k + g_c c_k``, ``out_k = c xi_k + d_v v_k + d_c c_k``.
+    limits at the grid points and ``c`` its jumps there (``v(t_k+) - v(t_k-)``). Equivalently, in
+    state space (:meth:`scan`), the block's continuous realisation ``(c, d)`` discretised with
+    ``phi`` and the first-order-hold input vectors ``gamma_a``, ``gamma_b``.
     """
 
     den: FloatArray
     num: FloatArray
     num_minus: FloatArray
     phi: FloatArray
-    g_v: FloatArray
-    g_c: FloatArray
+    gamma_a: FloatArray
+    gamma_b: FloatArray
     c: FloatArray
-    d_v: float
-    d_c: float
-    gamma: FloatArray  # zero-order-hold input vector (exact for a constant input)
     d: float
 
     def apply(self, v: FloatArray, jumps: FloatArray) -> FloatArray:
         """The block's response to ``v`` (rows = kinds), robust against slow poles near ``z = 1``."""
         if _condition(self.den, v.shape[-1]) > _SAFE_CONDITION:
-            return _scan(self, v, jumps)
-        out = scipy.signal.lfilter(self.num, self.den, v, axis=-1)
-        if np.any(jumps):
-            out = out - scipy.signal.lfilter(self.num_minus, self.den, jumps, axis=-1)
+            return self.scan(v, jumps)
+        out = _lfilter(self.num, self.den, v)
+        if jumps.any():
+            out = out - _lfilter(self.num_minus, self.den, jumps)
         return out
+
+    def scan(self, v: FloatArray, jumps: FloatArray) -> FloatArray:
+        """:meth:`apply` in state space, by a parallel prefix scan (``log2 n`` products with powers of ``phi``).
+
+        ``xi_k+1 = phi xi_k + g_v v_k + g_c c_k``, ``out_k = c xi_k + d_v v_k + d_c c_k``.
+        """
+        pgb = self.phi @ self.gamma_b
+        cgb = float(self.c @ self.gamma_b)
+        g_v, g_c, d_v, d_c = self.gamma_a + pgb, -pgb, self.d + cgb, -cgb
+        n = v.shape[-1]
+        drive = np.multiply.outer(g_v, v) + np.multiply.outer(g_c, jumps)  # (states, rows, n)
+        xi = np.zeros_like(drive)
+        xi[..., 1:] = drive[..., :-1]
+        shift, power = 1, self.phi
+        while shift < n:
+            xi[..., shift:] = xi[..., shift:] + np.tensordot(power, xi[..., :-shift], axes=1)
+            shift *= 2
+            if shift < n:
+                power = power @ power
+        return np.tensordot(self.c, xi, axes=1) + d_v * v + d_c * jumps
 
 
 def _condition(poly: FloatArray, n: int) -> float:
@@ -333,28 +366,14 @@ def _condition(poly: FloatArray, n: int) -> float:
     if poly.size <= 24:
         zinv = complex(math.cos(math.pi / n), -math.sin(math.pi / n))
         acc = 0j
-        for coef in poly[::-1].tolist():
+        coeffs = poly.tolist()
+        for coef in reversed(coeffs):
             acc = acc * zinv + coef
-        value, total = abs(acc), float(np.sum(np.abs(poly)))
+        value, total = abs(acc), sum(map(abs, coeffs))
     else:
         value = abs(np.dot(poly, np.exp(-1j * np.pi / n * np.arange(poly.size))))
-        total = float(np.sum(np.abs(poly)))
+        total = float(np.abs(poly).sum())
     return total / value if value > 0 else math.inf
-
-
-def _scan(tf: _DTF, v: FloatArray, jumps: FloatArray) -> FloatArray:
-    """State-space response by a parallel prefix scan: ``log2 n`` products with powers of ``phi``."""
-    n = v.shape[-1]
-    drive = np.multiply.outer(tf.g_v, v) + np.multiply.outer(tf.g_c, jumps)  # (states, rows, n)
-    xi = np.zeros_like(drive)
-    xi[..., 1:] = drive[..., :-1]
-    shift, power = 1, tf.phi
-    while shift < n:
-        xi[..., shift:] = xi[..., shift:] + np.tensordot(power, xi[..., :-shift], axes=1)
-        shift *= 2
-        if shift < n:
-            power = power @ power
-    return np.tensordot(tf.c, xi, axes=1) + tf.d_v * v + tf.d_c * jumps
 
 
 # --------------------------------------------------------------------------------------------------
@@ -392,9 +411,25 @@ def _delay_poly(p: FloatArray, m: int, phi: float) -> FloatArray:
     return np.concatenate([np.zeros(m), core])
 
 
+def _lfilter(b: FloatArray, a: FloatArray, x: FloatArray, zi: FloatArray | None = None) -> Any:
+    """:func:`scipy.signal.lfilter` of float arrays along the last axis (``(out, zf)`` with ``zi``).
+
+    Calls its compiled core directly: the public wrapper's argument handling costs more than the
+    short filters of a run, which makes a few hundred such calls.
+    """
+    if _linear_filter is None:  # pragma: no cover
+        return scipy.signal.lfilter(b, a, x, axis=-1, zi=zi)
+    return _linear_filter(b, a, x, -1) if zi is None else _linear_filter(b, a, x, -1, zi)
+
+
+_ONE, _FIR_DEN = np.ones(1), np.array([1.0, 0.0])
+_ONE.setflags(write=False)
+_FIR_DEN.setflags(write=False)
+
+
 def _fir(p: FloatArray, x: FloatArray) -> FloatArray:
-    """Causal FIR filter along the last axis (``a = [1, 0]`` keeps scipy on its compiled path)."""
-    return scipy.signal.lfilter(p, [1.0, 0.0], x, axis=-1)
+    """Causal FIR filter along the last axis (``a = [1, 0]`` keeps scipy on its compiled recursion)."""
+    return _lfilter(p, _FIR_DEN, x)
 
 
 def _pad_add(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -427,7 +462,7 @@ def _loop_polynomial(base: FloatArray, terms: list[_Term]) -> FloatArray:
 
 
 #: Cost model of the two ways to run the loop recursion (seconds): per filter tap and sample, per block.
-_COST_TAP, _COST_BLOCK, _COST_FFT = 0.7e-9, 20e-6, 12e-6
+_COST_TAP, _COST_BLOCK, _COST_FFT = 0.7e-9, 10e-6, 12e-6
 
 
 def _solve_loop(base: FloatArray, terms: list[_Term], rhs: FloatArray, stable: bool = False,
@@ -455,34 +490,39 @@ def _solve_loop(base: FloatArray, terms: list[_Term], rhs: FloatArray, stable: b
     if shared:
         impulse = np.zeros(n)
         impulse[0] = 1.0
-        response = scipy.signal.lfilter([1.0], char, impulse)
+        response = _lfilter(_ONE, char, impulse)
         return scipy.signal.fftconvolve(rhs, response[None, :], axes=-1)[:, :n]
-    return scipy.signal.lfilter([1.0], char, rhs, axis=-1)
+    return _lfilter(_ONE, char, rhs)
 
 
 def _solve_blocks(base: FloatArray, terms: list[_Term], rhs: FloatArray, block: int) -> FloatArray:
-    """The loop recursion in blocks no longer than the shortest delay: each block only sees the past."""
+    """The loop recursion in blocks no longer than the shortest delay: each block only sees the past.
+
+    The feedback terms ``poly * e`` are filtered block by block as ``e`` becomes known, so a block
+    costs a few small calls whatever the delay.
+    """
     rows, n = rhs.shape
-    polys = [t.sign * (np.convolve(t.poly, [1.0 - t.phi, t.phi]) if t.phi else t.poly)[::-1] for t in terms]
-    width = max(p.size for p in polys)
-    e = np.zeros((rows, n + width))  # e[:, width + k] is sample k; the first columns stay zero
+    polys = [t.sign * (np.convolve(t.poly, [1.0 - t.phi, t.phi]) if t.phi else t.poly) for t in terms]
+    width = max(p.size for p in polys) - 1
+    pad = max(t.m for t in terms)
+    e = np.zeros((rows, width + n))  # e[:, width + k] is sample k; the first columns stay zero
+    fed = [np.zeros((rows, pad + n)) for _ in terms]  # fed[i][:, pad + k]: (poly_i * e) at sample k
     zi = np.zeros((rows, base.size - 1))
     for start in range(0, n, block):
         stop = min(start + block, n)
-        x = rhs[:, start:stop].copy()
-        for term, rev in zip(terms, polys, strict=True):
-            lo, hi = start - term.m, stop - term.m  # indices of (poly * e) feeding this block
-            if hi <= 0:
-                continue
-            k0 = max(lo, 0)
-            seg = e[:, width + k0 - rev.size + 1: width + hi]
-            win = np.lib.stride_tricks.sliding_window_view(seg, rev.size, axis=-1)
-            x[:, k0 - lo:] -= win @ rev
+        x = rhs[:, start:stop]
+        for term, f in zip(terms, fed, strict=True):
+            if stop > term.m:
+                x = x - f[:, pad + start - term.m: pad + stop - term.m]
         if zi.shape[1]:
-            y, zi = scipy.signal.lfilter([1.0], base, x, axis=-1, zi=zi)
+            x, zi = _lfilter(_ONE, base, x, zi)
         else:
-            y = x / base[0]
-        e[:, width + start: width + stop] = y
+            x = x / base[0]
+        e[:, width + start: width + stop] = x
+        for poly, f in zip(polys, fed, strict=True):
+            seg = e[:, width + start - poly.size + 1: width + stop]
+            for r in range(rows):
+                f[r, pad + start: pad + stop] = np.convolve(seg[r], poly, "valid")
     return e[:, width:]
 
 
@@ -491,7 +531,9 @@ def _winding_increments(values: NDArray[np.complex128]) -> NDArray[np.float64]:
 
 
 def _poly_on_circle(c: FloatArray, omega: FloatArray) -> NDArray[np.complex128]:
-    return np.exp(-1j * np.outer(omega, np.arange(c.size))) @ c
+    # einsum, not a BLAS product: OpenBLAS runs a complex matrix-vector product this size on
+    # several threads, which stalls for milliseconds when another process keeps a core busy.
+    return np.einsum("ij,j->i", np.exp(-1j * np.outer(omega, np.arange(c.size))), c)
 
 
 def schur_stable(c: FloatArray) -> bool:
@@ -541,7 +583,7 @@ def schur_stable(c: FloatArray) -> bool:
 
 
 def _is_stable_continuous(poles: NDArray[np.complex128]) -> bool:
-    return bool(np.all(poles.real < 0.0)) if poles.size else True
+    return bool((poles.real < 0.0).all())
 
 
 #: Inputs of a loop's joint system: setpoint, output-disturbance step, delayed load step, feedback w.
@@ -567,12 +609,29 @@ class _Joint:
     rows: dict[str, int]
     blocks: dict[str, _SS]  # the e-driven blocks on their own
     first: int  # index of the first e-driven state (they follow the upstream states)
+    n_gd: int  # the upstream states: Gd's first, then the load's plant copy
 
 
-def _joint(front: Rational, plant: ProcessModel, model: ProcessModel | None, gd: Rational,
+@dataclass(frozen=True)
+class _Upstream:
+    """The exogenous blocks of a plant's loops: ``Gd`` and the plant copy driven by the load step.
+
+    Loop structures built from the same instance share these states (see :func:`paired_responses`).
+    """
+
+    gd: Rational
+    g: _SS
+    load: _SS
+
+
+def _upstream(plant: ProcessModel, gd: Rational) -> _Upstream:
+    return _Upstream(gd, _ss_rational(gd), _ss_model(plant))
+
+
+def _joint(front: Rational, plant: ProcessModel, model: ProcessModel | None, up: _Upstream,
            ) -> tuple[_Joint, dict[str, NDArray[np.complex128]]]:
     """The joint system of a loop and the model poles left in each path after the cancellations."""
-    g, load = _ss_rational(gd), _ss_model(plant)
+    g, load = up.g, up.load
     fp = _chain(front, plant)
     blocks = {"u": _ss_rational(front), "p": fp.ss}
     poles = {"p": _chain_poles(fp)}
@@ -603,7 +662,7 @@ def _joint(front: Rational, plant: ProcessModel, model: ProcessModel | None, gd:
         c[rows[name], sl] += blk.c
         d[rows[name], :] = blk.d * e_in
         pos += blk.n
-    return _Joint(a, b, c, d, rows, blocks, first), poles
+    return _Joint(a, b, c, d, rows, blocks, first, g.n), poles
 
 
 @dataclass(frozen=True)
@@ -653,7 +712,7 @@ def _check_proper(name: str, r: Any) -> Rational:
     if not isinstance(r, Rational):
         raise ParameterError(name, r, "must be a Rational transfer function")
     num, den = as_poly(r.num), as_poly(r.den)
-    if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))) or den[0] == 0.0:
+    if not (np.isfinite(num).all() and np.isfinite(den).all()) or den[0] == 0.0:
         raise ParameterError(name, r, "must have finite coefficients and a non-zero denominator")
     if num.size > den.size:
         raise ParameterError(name, r, "must be proper (numerator degree <= denominator degree)")
@@ -666,27 +725,27 @@ def _scales(plant: ProcessModel, front: Rational) -> tuple[float, float]:
     return max(1.0, k), max(1.0, 1.0 / k, hf)
 
 
-def _feedback_spec(plant: ProcessModel, controller: Rational, gd: Rational) -> _LoopSpec:
-    joint, poles = _joint(controller, plant, None, gd)
+def _feedback_spec(plant: ProcessModel, controller: Rational, up: _Upstream) -> _LoopSpec:
+    joint, poles = _joint(controller, plant, None, up)
     y_scale, u_scale = _scales(plant, controller)
     return _LoopSpec(
         loop="feedback", joint=joint, theta_p=plant.dead_time, theta_m=0.0, open_loop=False,
         front_poles=joint.blocks["u"].poles, path_poles=poles,
-        structurally_stable={"setpoint": True, "load": True, "output": _is_stable_continuous(_roots(gd.den))},
-        scale_y=y_scale, scale_u=u_scale, rationals=(controller, plant.rational, None, gd),
+        structurally_stable={"setpoint": True, "load": True, "output": _is_stable_continuous(up.g.poles)},
+        scale_y=y_scale, scale_u=u_scale, rationals=(controller, plant.rational, None, up.gd),
         h_max=_max_step(controller, plant, None), time_constants=_time_constants(controller, [plant]),
     )
 
 
-def _imc_spec(plant: ProcessModel, model: ProcessModel, q: Rational, gd: Rational) -> _LoopSpec:
+def _imc_spec(plant: ProcessModel, model: ProcessModel, q: Rational, up: _Upstream) -> _LoopSpec:
     exact = _same_model(plant, model)
-    joint, poles = _joint(q, plant, None if exact else model, gd)
-    gd_stable = _is_stable_continuous(_roots(gd.den))
+    joint, poles = _joint(q, plant, None if exact else model, up)
+    gd_stable = _is_stable_continuous(up.g.poles)
     y_scale, u_scale = _scales(plant, q)
     common: dict[str, Any] = dict(
         loop="imc", joint=joint, theta_p=plant.dead_time, front_poles=joint.blocks["u"].poles,
         path_poles=poles, scale_y=y_scale, scale_u=u_scale,
-        rationals=(q, plant.rational, model.rational, gd), time_constants=_time_constants(q, [plant, model]))
+        rationals=(q, plant.rational, model.rational, up.gd), time_constants=_time_constants(q, [plant, model]))
     if exact:
         # No feedback: stable iff q (and q G after the cancellations) is; for an integrating
         # process the load response is bounded only if q G = 1 at s = 0.
@@ -731,7 +790,8 @@ def _max_step(front: Rational, plant: ProcessModel, model: ProcessModel | None) 
     scales = [t for t in scales if t >= 1e-9 * max(scales, default=0.0)]
     if not scales:
         return math.inf
-    omega = np.geomspace(1e-3 / max(scales), 1e4 / min(scales), 96)
+    w_lo, w_hi = 1e-3 / max(scales), 1e4 / min(scales)
+    omega = w_lo * np.exp(math.log(w_hi / w_lo) / 95 * np.arange(96))  # 96 log-spaced points
     s = 1j * omega
     with np.errstate(all="ignore"):
         gain = np.abs(front(s)) * sum(_model_gain(m, omega) for m in models)
@@ -775,7 +835,7 @@ def _poly_from_poles(poles: NDArray[np.complex128], h: float) -> FloatArray:
     """``prod (1 - exp(p h) z^-1)`` as coefficients in ``z^-1`` (complex poles in conjugate pairs)."""
     if poles.size == 0:
         return np.ones(1)
-    if not np.any(poles.imag):  # real poles: the product in plain floats (cheaper than numpy for a few factors)
+    if not poles.imag.any():  # real poles: the product in plain floats (cheaper than numpy for a few factors)
         coeffs = [1.0]
         for p in poles.real.tolist():
             z = math.exp(p * h)
@@ -791,7 +851,7 @@ def _jump_train(sources: FloatArray, terms: list[tuple[int, float]]) -> FloatArr
     (sparse, rows = kinds) are the jumps the exogenous steps send around the delays.
     """
     active = [(m, g) for m, g in terms if g != 0.0]
-    if not active or not np.any(sources):
+    if not active or not sources.any():
         return sources
     n = sources.shape[1]
     if len(active) > 1 or active[0][0] == 0:
@@ -801,7 +861,7 @@ def _jump_train(sources: FloatArray, terms: list[tuple[int, float]]) -> FloatArr
             poly[m] += g
         if poly[0] == 0.0:
             return np.full_like(sources, np.inf)
-        return scipy.signal.lfilter([1.0], poly, sources, axis=-1)
+        return _lfilter(_ONE, poly, sources)
     m, g = active[0]
     out = np.zeros_like(sources)
     for col in np.flatnonzero(np.any(sources != 0.0, axis=0)):
@@ -819,39 +879,44 @@ class _Run:
     u: FloatArray
     stable: bool
     refine: float = 0.0  # estimated interpolation error / tolerance (> 1: the grid is too coarse)
+    #: ``(y, u)`` of the open-loop companion, if simulated, on the grid of the estimate's stride.
+    side: tuple[FloatArray, FloatArray] | None = None
+
+    def every(self, stride: int, refine: float) -> _Run:
+        """Every ``stride``-th sample (a coarser grid), with that grid's error estimate."""
+        return _Run(self.t[::stride], self.y[:, ::stride], self.u[:, ::stride], self.stable, refine, self.side)
 
 
-def _interp_error(x: FloatArray, skip: FloatArray) -> float:
+def _interp_error(x: FloatArray, skip: NDArray[np.intp]) -> float:
     """Largest linear-interpolation error of the samples ``x`` (rows), from second differences.
 
-    ``skip`` marks samples next to a jump or a kink of ``x`` (exact there: not an interpolation error).
+    ``skip`` are the samples next to a jump or a kink of ``x`` (exact there: not an interpolation error).
     """
     if x.shape[-1] < 3:
         return 0.0
-    d2 = np.abs(x[:, 2:] - 2.0 * x[:, 1:-1] + x[:, :-2])
-    d2[:, skip[1:-1]] = 0.0
-    return float(np.max(d2)) / 8.0
+    d2 = x[:, 2:] + x[:, :-2]
+    d2 -= x[:, 1:-1]
+    d2 -= x[:, 1:-1]
+    d2[:, skip[(skip >= 1) & (skip <= x.shape[-1] - 2)] - 1] = 0.0
+    np.abs(d2, out=d2)
+    return float(d2.max()) / 8.0
 
 
-def _kink_mask(n: int, jumps: FloatArray, mp: int, php: float, mm: int | None, phm: float) -> FloatArray:
-    """Samples of the delayed feedback signal next to a jump or a start-up kink.
+def _kink_samples(jumps: FloatArray, mp: int, php: float, mm: int | None, phm: float) -> NDArray[np.intp]:
+    """Samples of the delayed feedback signal next to a jump or a start-up kink (indices, may repeat).
 
     Kinks start at 0 and at the load's entrance ``theta_p`` and travel around the delays; after a
     few round trips the loop has smoothed them.
     """
+    offsets = (-1, 0, 1, 2)  # the samples around a kink left out
     ms = [(mp, php)] + ([(mm, phm)] if mm is not None else [])
     starts = {0, mp} | ({mm} if mm is not None else set())
-    marks = [s + j * m + int(phi > 0) + off
-             for m, phi in ms for s in starts for j in (1, 2, 3) for off in (-1, 0, 1, 2)]
-    idx = np.array([k for k in marks if 0 <= k < n], dtype=int)
-    mask = np.zeros(n, dtype=bool)
-    mask[idx] = True
-    if np.any(jumps):
-        hit = np.flatnonzero(np.any(jumps != 0.0, axis=0))
-        for off in (-1, 0, 1, 2):
-            k = hit + off
-            mask[k[(k >= 0) & (k < n)]] = True
-    return mask
+    trips = [j * m + int(phi > 0) for m, phi in ms for j in (1, 2, 3)]
+    marks = np.array([s + trip + k for s in starts for trip in trips for k in offsets])
+    if jumps.any():
+        hit = np.flatnonzero((jumps != 0.0).any(axis=0))
+        marks = np.concatenate([marks, (hit[:, None] + np.array(offsets)).ravel()])
+    return marks
 
 
 def _align_delay(spec: _LoopSpec) -> float:
@@ -880,40 +945,67 @@ def _grid(spec: _LoopSpec, horizon: float, n_points: int, factor: float = 1.0) -
     return h, int(round(horizon / h)) + 1
 
 
-def _run(spec: _LoopSpec, kinds: tuple[str, ...], h: float, n: int, stable: bool | None = None) -> _Run:
+def _run(spec: _LoopSpec, kinds: tuple[str, ...], h: float, n: int, stable: bool | None = None,
+         stride: int = 1, companion: _LoopSpec | None = None) -> _Run:
     """Simulate the kinds ``kinds`` on the grid ``t_k = k h``, ``k < n``.
 
-    ``stable`` is the loop's stability if already known (it does not depend on the grid).
+    ``stable`` is the loop's stability if already known (it does not depend on the grid). The
+    interpolation-error estimate (``refine``) is that of the grid made of every ``stride``-th sample.
+    An open-loop ``companion`` loop on the same plant is simulated on the same grid, from the same
+    discretisation (:attr:`_Run.side`).
     """
     with np.errstate(all="ignore"):
-        return _run_unguarded(spec, kinds, h, n, stable)
+        return _run_unguarded(spec, kinds, h, n, stable, stride, companion)
 
 
 def _exogenous(spec: _LoopSpec, kinds: tuple[str, ...], h: float, n: int, mp: int, php: float,
-               ) -> tuple[dict[str, FloatArray], dict[str, _DTF], dict[str, FloatArray], dict[str, FloatArray]]:
+               companion: _LoopSpec | None = None, side_stride: int = 1,
+               ) -> tuple[dict[str, FloatArray], dict[str, _DTF], dict[str, FloatArray], dict[str, FloatArray],
+                          dict[str, FloatArray]]:
     """Discretise the joint system once; exact responses to the exogenous steps with ``w = 0``.
 
     Returns the responses (rows of ``spec.joint.rows``, each ``(kinds, n)``), the transfer
-    functions of the ``w``-driven blocks, their denominators' factors (:func:`_path_dens`) and
-    the jumps of the exogenous ``zeta_p`` (``zeta_m``) at the grid points.
+    functions of the ``w``-driven blocks, their denominators' factors (:func:`_path_dens`), the
+    jumps of the exogenous ``zeta_p`` (``zeta_m``) at the grid points, and the responses of the
+    open-loop ``companion`` (same plant, see :func:`paired_responses`) discretised along with it,
+    on the grid of every ``side_stride``-th sample.
     """
     jt = spec.joint
     nx = jt.a.shape[0]
-    mat = np.zeros((nx + 5, nx + 5))
+    # The companion shares the upstream states (Gd and the load's plant copy, the same realisations):
+    # only its controller-driven blocks are added, and only its own outputs u and zeta_p.
+    up, rows = jt.first, jt.c.shape[0]
+    ns = nx + (companion.joint.a.shape[0] - up if companion is not None else 0)
+    mat = np.zeros((ns + 5, ns + 5))
     mat[:nx, :nx] = jt.a * h
-    mat[:nx, nx:nx + 4] = jt.b * h
-    mat[nx + 3, nx + 4] = 1.0
-    expo = scipy.linalg.expm(mat)
-    phi = expo[:nx, :nx]
-    cols = [{"setpoint": _R, "output": _DO, "load": _DL}[k] for k in kinds]
-    steps = _doubling_steps(phi, expo[:nx, nx:nx + 3][:, cols], jt.c, jt.d[:, cols], n)  # (rows, kinds, n)
-    loads = [i for i, k in enumerate(kinds) if k == "load"]
-    if loads:  # the load enters F delayed by theta_p
-        steps[:, loads] = _delay(steps[:, loads], mp, php)
+    mat[:nx, ns:ns + 4] = jt.b * h
+    mat[ns + 3, ns + 4] = 1.0
+    c, d = jt.c, jt.d[:, :3]
+    cols = [_INPUT_OF[k] for k in kinds]
+    if companion is not None:
+        cj = companion.joint
+        own = [cj.rows["u"], cj.rows["p"]]
+        mat[nx:ns, :up], mat[nx:ns, nx:ns] = cj.a[up:, :up] * h, cj.a[up:, up:] * h
+        mat[nx:ns, ns:ns + 3] = cj.b[up:, :3] * h
+        c = np.zeros((rows + 2, ns))
+        c[:rows, :nx] = jt.c
+        c[rows:, :up], c[rows:, nx:] = cj.c[own, :up], cj.c[own, up:]
+        d = np.concatenate([d, cj.d[own, :3]])
+    expo = _expm(mat)
+    live = _excited_states(spec, kinds, ns)
+    states = _doubling_states(expo[np.ix_(live, live)], expo[live, ns:ns + 3][:, cols], n)
+    steps = _step_outputs(c[:, live], d[:, cols], states, len(cols))  # (rows, kinds, n)
+    load = kinds.index("load") if "load" in kinds else None
+    if load is not None:  # the load enters F delayed by theta_p
+        steps[:, load] = _delay(steps[:, load], mp, php)
     out = {name: steps[row] for name, row in jt.rows.items()}
+    side: dict[str, FloatArray] = {}
+    if companion is not None:  # its outputs on the grid of every side_stride-th sample only
+        sub = slice(None, None, side_stride)
+        side = {"u": steps[rows, :, sub], "p": steps[rows + 1, :, sub], "yd": out["yd"][:, sub], "s": out["s"][:, sub]}
     jumps: dict[str, FloatArray] = {}
     if spec.open_loop:  # no feedback: the w-driven transfer functions and the jumps are not needed
-        return out, {}, {}, jumps
+        return out, {}, {}, jumps, side
     for name in jt.blocks:
         if name == "u":
             continue
@@ -926,40 +1018,109 @@ def _exogenous(spec: _LoopSpec, kinds: tuple[str, ...], h: float, n: int, mp: in
                 jump[i, mp] = jt.d[row, _DL]
         jumps[name] = jump
     dens = _path_dens(spec, h)
-    tfs = _fb_transfer(spec, dens, phi, expo[:nx, nx + 3] - expo[:nx, nx + 4], expo[:nx, nx + 4])
-    return out, tfs, dens, jumps
+    tfs = _fb_transfer(spec, dens, expo[:nx, :nx], expo[:nx, ns + 3] - expo[:nx, ns + 4], expo[:nx, ns + 4])
+    return out, tfs, dens, jumps, side
 
 
-def _doubling_steps(phi: FloatArray, gamma: FloatArray, c: FloatArray, d: FloatArray, n: int) -> FloatArray:
-    """Unit-step responses ``s_k = d + sum_{j<k} c phi^j gamma`` for several inputs: ``(outputs, inputs, n)``.
+def _excited_states(spec: _LoopSpec, kinds: tuple[str, ...], ns: int) -> NDArray[np.intp]:
+    """Indices of the states the steps of ``kinds`` move (the others stay zero: left out of the step responses).
+
+    ``Gd``'s states move only with the output step, the load's plant copy only with the load step.
+    """
+    up, n_gd = spec.joint.first, spec.joint.n_gd
+    keep = np.ones(ns, dtype=bool)
+    keep[:n_gd] = "output" in kinds
+    keep[n_gd:up] = "load" in kinds
+    return np.flatnonzero(keep)
+
+
+#: The joint system's input column of each kind's step.
+_INPUT_OF = MappingProxyType({"setpoint": _R, "output": _DO, "load": _DL})
+
+
+def _expm(a: FloatArray) -> FloatArray:
+    """Matrix exponential of a small matrix: scaling and squaring with a degree-17 Taylor polynomial.
+
+    With ``||a / 2^s||_1 <= 1`` the truncation error is below ``1/18!`` (about the unit roundoff),
+    as accurate as :func:`scipy.linalg.expm`'s Padé approximant there. Only matrix products (no
+    LAPACK solve): at these sizes they stay single-threaded in OpenBLAS, whose threaded small
+    solves stall for milliseconds when another process keeps a core busy. The polynomial is
+    evaluated by Paterson-Stockmeyer (six powers, two products with ``x^6``).
+    """
+    norm = float(np.abs(a).sum(axis=0).max()) if a.size else 0.0
+    if not math.isfinite(norm):
+        return np.full(a.shape, math.nan)
+    squarings = max(0, math.ceil(math.log2(norm))) if norm > 1.0 else 0
+    x = a * 0.5 ** squarings if squarings else a
+    n = a.shape[0]
+    powers = np.empty((6, n, n))
+    powers[0] = np.eye(n)
+    powers[1] = x
+    for k in range(2, 6):
+        np.matmul(powers[k - 1], x, out=powers[k])
+    x6 = powers[5] @ x
+    chunks = np.einsum("ck,kij->cij", _TAYLOR, powers)  # sum_k x^k / (6c + k)!, c = 0, 1, 2
+    out = chunks[0] + x6 @ (chunks[1] + x6 @ chunks[2])
+    for _ in range(squarings):
+        out = out @ out
+    return out
+
+
+#: Taylor coefficients 1/k!, k = 0..17, in rows of six (Paterson-Stockmeyer chunks).
+_TAYLOR = np.array([1.0 / math.factorial(k) for k in range(18)]).reshape(3, 6)
+_TAYLOR.setflags(write=False)
+
+
+def _doubling_states(phi: FloatArray, gamma: FloatArray, n: int) -> FloatArray:
+    """States after ``k < n`` steps of ``x' = phi x + gamma`` from 0, one unit step per input, and 1.
 
     State space by doubling (``log2 n`` matrix products), exact for steps and robust against slow
     poles near ``z = 1`` (unlike a recursion on transfer-function coefficients). The sums are carried
     by the augmented matrix ``[[phi, gamma], [0, I]]``, whose powers applied to ``[0; I]`` are the
-    states after ``k`` steps (no separate cumulative sum).
+    states after ``k`` steps (no separate cumulative sum). Column ``k * inputs + i``: step ``k``, input ``i``.
     """
     nx, ni = gamma.shape
-    out = np.empty((c.shape[0], ni, n))
-    if nx == 0 or n < 2:
-        out[:] = d[:, :, None]
-        return out
     na = nx + ni
     mat = np.zeros((na, na))
     mat[:nx, :nx] = phi
     mat[:nx, nx:] = gamma
-    mat[nx:, nx:] = np.eye(ni)
-    v = np.empty((na, n * ni))  # column block k holds mat^k [0; I]: the states after k steps, and 1
-    v[:nx, :ni] = 0.0
-    v[nx:, :ni] = np.eye(ni)
+    diag = np.arange(nx, na)
+    mat[diag, diag] = 1.0
+    v = np.empty((na, n * ni))
+    v[:, :ni] = 0.0
+    v[diag, diag - nx] = 1.0
     filled, power = 1, mat
     while filled < n:
         k = min(filled, n - filled)
-        np.matmul(power, v[:, : k * ni], out=v[:, filled * ni:(filled + k) * ni])
+        _small_matmul(power, v[:, : k * ni], v[:, filled * ni:(filled + k) * ni])
         filled += k
         if filled < n:
             power = power @ power
-    out[:] = (np.concatenate([c, d], axis=1) @ v).reshape(c.shape[0], n, ni).transpose(0, 2, 1)
-    return out
+    return v
+
+
+def _step_outputs(c: FloatArray, d: FloatArray, states: FloatArray, ni: int) -> FloatArray:
+    """Outputs ``c x + d`` of the :func:`_doubling_states` trajectories: ``(outputs, inputs, samples)``."""
+    cd = np.concatenate([c, d], axis=1)
+    out = np.empty((cd.shape[0], states.shape[1]))
+    _small_matmul(cd, states, out)
+    return out.reshape(c.shape[0], -1, ni).transpose(0, 2, 1)
+
+
+#: Matrix products are split into column chunks of at most this many multiply-adds: OpenBLAS runs
+#: larger ones on several threads, which costs more than it saves at these sizes and stalls when
+#: another process keeps a core busy.
+_MATMUL_CHUNK = 50_000
+
+
+def _small_matmul(a: FloatArray, b: FloatArray, out: FloatArray) -> None:
+    """``out[:] = a @ b`` in column chunks small enough for single-threaded BLAS."""
+    step = max(1, _MATMUL_CHUNK // max(1, a.shape[0] * a.shape[1]))
+    if b.shape[1] <= step:
+        np.matmul(a, b, out=out)
+        return
+    for start in range(0, b.shape[1], step):
+        np.matmul(a, b[:, start:start + step], out=out[:, start:start + step])
 
 
 def _fb_transfer(spec: _LoopSpec, dens: dict[str, FloatArray], phi: FloatArray, ga: FloatArray, gb: FloatArray,
@@ -994,10 +1155,7 @@ def _fb_transfer(spec: _LoopSpec, dens: dict[str, FloatArray], phi: FloatArray, 
         den = dens[name]
         n_plus = np.convolve(den, np.concatenate([[blk.d], markov[:nb, i, 0]]))[: nb + 1]
         n_minus = np.convolve(den, markov[: nb + 1, i, 1])[: nb + 1]
-        p, a_, b_ = pe[sl, sl], ga[e][sl], gb[e][sl]
-        pgb = p @ b_
-        cgb = float(blk.c @ b_)
-        out[name] = _DTF(den, n_plus + n_minus, n_minus, p, a_ + pgb, -pgb, blk.c, blk.d + cgb, -cgb, a_ + b_, blk.d)
+        out[name] = _DTF(den, n_plus + n_minus, n_minus, pe[sl, sl], ga[e][sl], gb[e][sl], blk.c, blk.d)
     return out
 
 
@@ -1028,33 +1186,51 @@ def _split_common(a: NDArray[np.complex128], b: NDArray[np.complex128],
     return as_arr(common), as_arr(a_only), as_arr(rest)
 
 
-def _run_unguarded(spec: _LoopSpec, kinds: tuple[str, ...], h: float, n: int, stable: bool | None) -> _Run:
+def _run_unguarded(spec: _LoopSpec, kinds: tuple[str, ...], h: float, n: int, stable: bool | None,
+                   stride: int, companion: _LoopSpec | None) -> _Run:
     mp, php = _split_delay(spec.theta_p, h)
     mm, phm = _split_delay(spec.theta_m, h) if spec.has_model_path else (0, 0.0)
     t = cast(FloatArray, np.arange(n) * h)
-    exo, tfs, dens, exo_jumps = _exogenous(spec, kinds, h, n, mp, php)
-    known = exo["s"] + exo["yd"]  # [P d_l](t - theta_p) + y_d
+    exo, tfs, dens, exo_jumps, side_exo = _exogenous(spec, kinds, h, n, mp, php, companion, stride)
+    side = _open_loop_output(side_exo, *_split_delay(spec.theta_p, h * stride)) if companion is not None else None
     if spec.open_loop:  # IMC with the exact model: everything is an exact delayed step response
-        return _Run(t, _delay(exo["p"], mp, php) + known, exo["u"], True)
+        return _Run(t, *_open_loop_output(exo, mp, php), True)
+    known = exo["s"] + exo["yd"]  # [P d_l](t - theta_p) + y_d
     w, jumps, stable = _close_loop(spec, tfs, dens, exo, exo_jumps, (mp, php), (mm, phm), stable)
     if w is None:
         bad = np.full((len(kinds), n), np.inf)
-        return _Run(t, bad, bad, False)
+        return _Run(t, bad, bad, False, side=side)
     u = exo["u"] + tfs["u"].apply(w, jumps)
     # y = zeta_p(t - theta_p) + [P d_l](t - theta_p) + y_d, and w = -zeta_p(t - theta_p) + zeta_m(t - theta_m).
     y = known - w
-    err = 0.0
-    skip = _kink_mask(n, jumps, mp, php, mm if spec.has_model_path else None, phm)
+    delayed = [w]
     if spec.has_model_path:
         wm = _delay(exo["m"] + tfs["m"].apply(w, jumps), mm, phm)
         y = y + wm
-        err = _interp_error(wm, skip)
-    err = max(err, _interp_error(w, skip))
+        delayed.append(wm)
+    sub = slice(None, None, stride)
+    refine = _refine_ratio(spec, h * stride, [x[:, sub] for x in delayed], jumps[:, sub], u[:, sub]) if stable else 0.0
+    return _Run(t, y, u, stable, refine, side)
+
+
+def _open_loop_output(exo: dict[str, FloatArray], mp: int, php: float) -> tuple[FloatArray, FloatArray]:
+    """``(y, u)`` of the IMC structure with the exact model.
+
+    ``y = zeta_p(t - theta_p) + [P d_l](t - theta_p) + y_d``.
+    """
+    return _delay(exo["p"], mp, php) + (exo["s"] + exo["yd"]), exo["u"]
+
+
+def _refine_ratio(spec: _LoopSpec, h: float, delayed: list[FloatArray], jumps: FloatArray, u: FloatArray) -> float:
+    """Estimated interpolation error of the delayed signals on the grid of step ``h``, over its tolerance."""
+    mp, php = _split_delay(spec.theta_p, h)
+    mm, phm = _split_delay(spec.theta_m, h) if spec.has_model_path else (0, 0.0)
+    skip = _kink_samples(jumps, mp, php, mm if spec.has_model_path else None, phm)
+    err = max(_interp_error(x, skip) for x in delayed)
     # The interpolation error reaches y directly and u through the controller's gain at the grid scale.
     gain = _abs_at(spec.rationals[0], 1j / h)
-    u_scale = max(1.0, float(np.max(np.abs(u))))
-    refine = max(err / _TOL_Y, gain * err / (_TOL_U * u_scale)) if stable else 0.0
-    return _Run(t, y, u, stable, refine)
+    u_scale = max(1.0, _peak(u))
+    return max(err / _TOL_Y, gain * err / (_TOL_U * u_scale))
 
 
 def _abs_at(r: Rational, s: complex) -> float:
@@ -1081,7 +1257,7 @@ def _close_loop(spec: _LoopSpec, tfs: dict[str, _DTF], dens: dict[str, FloatArra
         weights = {"p": dens["m_only"], "m": dens["p_only"]}
         base = np.convolve(dens["p"], dens["m_only"])
     else:
-        weights = {"p": np.ones(1)}
+        weights = {"p": _ONE}
         base = tfs["p"].den
     # Jumps of w at the grid points (aligned delays only).
     sources = np.zeros_like(exo["u"])
@@ -1091,19 +1267,22 @@ def _close_loop(spec: _LoopSpec, tfs: dict[str, _DTF], dens: dict[str, FloatArra
             sources -= sign * _delay(exo_jumps[name], m, 0.0)
             terms.append((m, sign * spec.joint.blocks[name].d))
     jumps = _jump_train(sources, terms)
-    any_jump = bool(np.any(jumps))
-    fb_terms, rhs = [], np.zeros_like(sources)
+    any_jump = bool(jumps.any())
+    fb_terms: list[_Term] = []
+    rhs: FloatArray | None = None
     for name, sign, m, phi in paths:
         tf, wt = tfs[name], weights[name]
-        fb_terms.append(_Term(sign, m, phi, np.convolve(wt, tf.num)))
+        fb_terms.append(_Term(sign, m, phi, tf.num if wt is _ONE else np.convolve(wt, tf.num)))
         part = _fir(base, exo[name])
         if any_jump:
-            part -= _fir(np.convolve(wt, tf.num_minus), jumps)
-        rhs -= sign * _delay(part, m, phi)
+            part -= _fir(tf.num_minus if wt is _ONE else np.convolve(wt, tf.num_minus), jumps)
+        part = _delay(part, m, phi)
+        rhs = -sign * part if rhs is None else rhs - sign * part
     char = _loop_polynomial(base, fb_terms)
-    if char[0] == 0.0 or (any_jump and not np.all(np.isfinite(jumps))):
+    if char[0] == 0.0 or (any_jump and not np.isfinite(jumps).all()):
         return None, jumps, False
     stable = schur_stable(char) if stable is None else stable
+    assert rhs is not None  # the plant's path is always there
     return _solve_loop(base, fb_terms, rhs, stable, char), jumps, stable
 
 
@@ -1177,13 +1356,12 @@ def _kind_rationals(spec: _LoopSpec, kinds: tuple[str, ...]) -> dict[str, tuple[
 def _poly_roots(p: FloatArray) -> NDArray:
     """Roots of a polynomial, ``nan`` if its coefficients are degenerate."""
     p = as_poly(p)
-    with np.errstate(all="ignore"):
-        p = p / np.max(np.abs(p))
-        if p.size <= 1:
-            return np.zeros(0, dtype=complex)
-        if not np.all(np.isfinite(p)):
-            return np.full(1, np.nan, dtype=complex)
-        return np.roots(p).astype(complex)
+    if p.size <= 1:
+        return np.zeros(0, dtype=complex)
+    scale = _peak(p)  # > 0: the leading coefficient is not zero
+    if not math.isfinite(scale):
+        return np.full(1, np.nan, dtype=complex)
+    return _roots(p / scale)
 
 
 def _padd(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -1213,23 +1391,22 @@ def _settle_estimate(num: FloatArray, den: FloatArray, poles: NDArray, kind: str
     """2 % settling time of the step response of ``num/den`` from its poles and residues (``None``: unstable)."""
     if den.size <= 1:
         return 0.0
-    if poles.size != den.size - 1 or not np.all(np.isfinite(poles)) or np.any(poles.real >= 0.0):
+    decay = -poles.real
+    if poles.size != den.size - 1 or not np.isfinite(poles).all() or (decay <= 0.0).any():
         return None
     with np.errstate(all="ignore"):
-        scale = np.max(np.abs(den))
+        scale = _peak(den)
         num, den = num / scale, den / scale  # the same function, coefficients of order 1
         powers: NDArray[Any] = poles[:, None] ** np.arange(max(num.size, den.size))
         dden = den[:-1] * np.arange(den.size - 1, 0, -1)
-        res = np.abs(_polyvals(num, powers) / (poles * _polyvals(dden, powers)))
+        res = np.fmin(np.abs(_polyvals(num, powers) / (poles * _polyvals(dden, powers))), 1e3)  # NaN -> 1e3
     final = _final_value(num, den)
-    cap = 1e3
-    res = np.where(np.isfinite(res), np.minimum(res, cap), cap)
-    level = 1.0 if kind == "setpoint" else max(abs(final or 0.0), float(np.max(res)) / 2.0, 1e-300)
+    level = 1.0 if kind == "setpoint" else max(abs(final or 0.0), float(res.max()) / 2.0, 1e-300)
     tol = _CONVERGENCE_BAND * level / poles.size
     keep = res > tol
-    if not np.any(keep):
+    if not keep.any():
         return 0.0
-    return float(np.max(np.log(res[keep] / tol) / -poles.real[keep]))
+    return float((np.log(res[keep] / tol) / decay[keep]).max())
 
 
 def _fallback_horizon(spec: _LoopSpec) -> float:
@@ -1305,12 +1482,17 @@ def _check_model(name: str, model: Any) -> ProcessModel:
     return model
 
 
+def _peak(x: FloatArray) -> float:
+    """``max |x|`` without a temporary (NaN if any value is NaN)."""
+    return max(float(x.max()), -float(x.min())) if x.size else 0.0
+
+
 def _cut(y: FloatArray, u: FloatArray, scale_y: float, scale_u: float) -> int:
     """Number of leading samples to keep: before a non-finite value or a blow-up."""
     limit_y, limit_u = BLOWUP_FACTOR * scale_y, BLOWUP_FACTOR * scale_u
+    if _peak(y) <= limit_y and _peak(u) <= limit_u:
+        return y.size
     with np.errstate(invalid="ignore"):
-        if np.max(np.abs(y)) <= limit_y and np.max(np.abs(u)) <= limit_u:
-            return y.size
         bad = ~(np.abs(y) <= limit_y) | ~(np.abs(u) <= limit_u)
     idx = np.flatnonzero(bad)
     return int(idx[0]) if idx.size else y.size
@@ -1327,12 +1509,17 @@ def _build(spec: _LoopSpec, kind: str, t: FloatArray, y: FloatArray, u: FloatArr
         y, u = np.nan_to_num(y, posinf=0.0, neginf=0.0), np.nan_to_num(u, posinf=0.0, neginf=0.0)
         stable = False
     setpoint = 1.0 if kind == "setpoint" else 0.0
-    metrics = response_metrics(t, y, u, setpoint=setpoint, kind=kind, stable=stable)
+    if stable:  # nothing was cut: every value is finite (the grid is uniform)
+        metrics = finite_metrics(t, y, u, setpoint, kind, step=float(t[1] - t[0]) if t.size > 1 else None)
+    else:
+        metrics = response_metrics(t, y, u, setpoint=setpoint, kind=kind, stable=False)
     return Response(kind=kind, loop=spec.loop, t=t, y=y, u=u, setpoint=setpoint, stable=stable, metrics=metrics)
 
 
 #: Kinds whose horizons differ by less than this factor share one grid (one discretisation).
 _SHARE_RATIO = 2.5
+#: Grids with at most this many samples (times kinds) are first simulated on the half step.
+_HALF_STEP_SAMPLES = 2500
 
 
 @dataclass
@@ -1342,9 +1529,13 @@ class _Simulation:
     spec: _LoopSpec
     n_points: int
     stable: bool | None = None
+    #: An open-loop structure on the same plant, simulated on each first-pass grid along with ``spec``.
+    companion: _LoopSpec | None = None
+    #: Per kind, the latest first-pass run (the nominal grid: it carries the companion) and its row.
+    nominal: dict[str, tuple[_Run, int]] = field(default_factory=dict)
 
-    def run(self, kinds: tuple[str, ...], h: float, n: int) -> _Run:
-        run = _run(self.spec, kinds, h, n, self.stable)
+    def run(self, kinds: tuple[str, ...], h: float, n: int, stride: int = 1, first: bool = False) -> _Run:
+        run = _run(self.spec, kinds, h, n, self.stable, stride, self.companion if first else None)
         if self.stable is None and np.all(np.isfinite(run.y[:, :2])):
             self.stable = run.stable
         return run
@@ -1352,22 +1543,41 @@ class _Simulation:
     def fixed(self, horizons: dict[str, float]) -> dict[str, tuple[_Run, int, int]]:
         """Simulate with the given horizons; per kind ``(run, row, samples)``."""
         out: dict[str, tuple[_Run, int, int]] = {}
-        for group in _groups(horizons):
+        # Longest horizons first: the coarsest grid has the shortest loop polynomial to decide stability on.
+        for group in reversed(_groups(horizons)):
             shortest = horizons[group[0]]
             h, _ = _grid(self.spec, shortest, self.n_points)
             counts = [int(round(horizons[k] / h)) + 1 for k in group]
-            run = self.run(group, h, max(counts))
+            run, fine = self._first_pass(group, h, max(counts), shortest)
+            self.nominal.update({kind: (run, row) for row, kind in enumerate(group)})
             if run.refine > 1.0:  # too coarse for the loop's fast transients: one finer grid
                 factor = min(1.25 * math.sqrt(run.refine), float(_MAX_OVERSAMPLING)) * shortest / h / (
                     self.n_points - 1)
                 h2, _ = _grid(self.spec, shortest, self.n_points, factor)
                 if h2 < h:
-                    h = h2
-                    counts = [int(round(horizons[k] / h)) + 1 for k in group]
-                    run = self.run(group, h, max(counts))
+                    if fine is not None and h2 >= fine.t[1] * (1.0 - 1e-9):  # the half step is fine enough
+                        run, h = fine, float(fine.t[1])
+                        counts = [2 * c - 1 for c in counts]
+                    else:
+                        h = h2
+                        counts = [int(round(horizons[k] / h)) + 1 for k in group]
+                        run = self.run(group, h, max(counts))
             for row, (kind, count) in enumerate(zip(group, counts, strict=True)):
                 out[kind] = (run, row, count)
         return out
+
+    def _first_pass(self, group: tuple[str, ...], h: float, count: int, horizon: float) -> tuple[_Run, _Run | None]:
+        """The run on the grid of step ``h``, and the run on the half step it was taken from (if any).
+
+        A run costs mostly its fixed overhead, so when the grid is short it is simulated on the half
+        step: its every other sample is the grid (more accurate), and if the error estimate asks
+        for a finer grid the half step usually is one, without a second run.
+        """
+        if (self.spec.open_loop or len(group) * count > _HALF_STEP_SAMPLES
+                or h / 2.0 < horizon / (_MAX_OVERSAMPLING * (self.n_points - 1))):
+            return self.run(group, h, count, first=True), None
+        fine = self.run(group, h / 2.0, 2 * count - 1, stride=2, first=True)
+        return fine.every(2, fine.refine), fine
 
     def auto(self, kinds: tuple[str, ...]) -> dict[str, tuple[_Run, int, int]]:
         """Simulate with horizons from the dynamics: about 1.5 times the settling time."""
@@ -1412,11 +1622,12 @@ def _groups(horizons: dict[str, float]) -> list[tuple[str, ...]]:
     return [tuple(g) for g in groups]
 
 
-def _responses(spec: _LoopSpec, kinds: Any, t_final: Any, n_points: Any) -> dict[str, Response]:
+def _responses(spec: _LoopSpec, kinds: Any, t_final: Any, n_points: Any,
+               companion: _LoopSpec | None = None) -> tuple[dict[str, Response], _Simulation]:
     kinds = _check_kinds(kinds)
     n_points = check_int("n_points", n_points, MIN_POINTS, MAX_POINTS)
     horizons = _check_horizons(t_final, kinds)
-    sim = _Simulation(spec, n_points)
+    sim = _Simulation(spec, n_points, companion=companion)
     fixed = {k: v for k, v in horizons.items() if v is not None}
     runs = sim.fixed(fixed) if fixed else {}
     auto = tuple(k for k, v in horizons.items() if v is None)
@@ -1426,7 +1637,65 @@ def _responses(spec: _LoopSpec, kinds: Any, t_final: Any, n_points: Any) -> dict
     for kind in kinds:
         run, row, count = runs[kind]
         out[kind] = _build(spec, kind, run.t[:count], run.y[row, :count], run.u[row, :count], run.stable)
-    return out
+    return out, sim
+
+
+def paired_responses(
+    plant: ProcessModel,
+    controller: Rational,
+    model: ProcessModel,
+    q: Rational,
+    *,
+    disturbance: Rational | None = None,
+    kinds: Any = KINDS,
+    t_final: float | dict[str, float] | None = None,
+    n_points: int = 1000,
+) -> tuple[dict[str, Response], dict[str, Response]]:
+    """The feedback loop's responses and the IMC structure's on the same horizons, in one go.
+
+    Equivalent to :func:`feedback_responses` followed by :func:`imc_responses` with
+    ``t_final={k: r.t[-1] for k, r in feedback.items()}``, but cheaper: with the exact internal
+    model (``model`` is the plant) the IMC structure has no feedback and is simulated on the
+    feedback loop's nominal grids from the same discretisations.
+
+    Parameters
+    ----------
+    plant, controller
+        As in :func:`feedback_responses`.
+    model, q
+        As in :func:`imc_responses`.
+    disturbance, kinds, t_final, n_points
+        As in :func:`feedback_responses` (``t_final`` applies to the feedback loop).
+
+    Returns
+    -------
+    tuple of dict of str to Response
+        ``(feedback, imc)``, each in the order of ``kinds``.
+    """
+    plant = _check_model("plant", plant)
+    model = _check_model("model", model)
+    up = _upstream(plant, _default_disturbance(disturbance))  # shared: the IMC states can join the loop's
+    fb_spec = _feedback_spec(plant, _check_proper("controller", controller), up)
+    imc_spec = _imc_spec(plant, model, _check_proper("q", q), up)
+    if not imc_spec.open_loop:
+        feedback, _ = _responses(fb_spec, kinds, t_final, n_points)
+        horizons = {kind: float(resp.t[-1]) for kind, resp in feedback.items()}
+        return feedback, _responses(imc_spec, kinds, horizons, n_points)[0]
+    feedback, sim = _responses(fb_spec, kinds, t_final, n_points, companion=imc_spec)
+    horizons = {kind: float(resp.t[-1]) for kind, resp in feedback.items()}
+    cut = {kind: horizons[kind] for kind, resp in feedback.items() if not resp.stable}  # maybe cut short
+    alone = _responses(imc_spec, tuple(cut), cut, n_points)[0] if cut else {}
+    imc = {}
+    for kind in feedback:
+        if kind in alone:
+            imc[kind] = alone[kind]
+            continue
+        run, row = sim.nominal[kind]
+        assert run.side is not None  # first passes carry the companion
+        count = min(int(round(horizons[kind] / run.t[1])) + 1, run.t.size)
+        y, u = run.side
+        imc[kind] = _build(imc_spec, kind, run.t[:count], y[row, :count], u[row, :count], True)
+    return feedback, imc
 
 
 #: Time constant of the default output-disturbance model ``Gd = 1/(30 s + 1)`` (the seed paper's).
@@ -1470,7 +1739,8 @@ def feedback_responses(
         Resolution: about this many samples per horizon (20 to 200000). The grid step is adjusted
         so that the dead time is a whole number of steps; the last time is within half a step of
         the horizon. More samples (at most 16 times more) are used when the loop is much faster
-        than the horizon, and kinds whose horizons are within a factor 2.5 share the finer grid.
+        than the horizon or when the interpolation error needs a finer grid (then usually twice
+        as many), and kinds whose horizons are within a factor 2.5 share the finer grid.
 
     Returns
     -------
@@ -1491,8 +1761,8 @@ def feedback_responses(
     """
     plant = _check_model("plant", plant)
     controller = _check_proper("controller", controller)
-    spec = _feedback_spec(plant, controller, _default_disturbance(disturbance))
-    return _responses(spec, kinds, t_final, n_points)
+    spec = _feedback_spec(plant, controller, _upstream(plant, _default_disturbance(disturbance)))
+    return _responses(spec, kinds, t_final, n_points)[0]
 
 
 def imc_responses(
@@ -1537,5 +1807,5 @@ def imc_responses(
     plant = _check_model("plant", plant)
     model = _check_model("model", model)
     q = _check_proper("q", q)
-    spec = _imc_spec(plant, model, q, _default_disturbance(disturbance))
-    return _responses(spec, kinds, t_final, n_points)
+    spec = _imc_spec(plant, model, q, _upstream(plant, _default_disturbance(disturbance)))
+    return _responses(spec, kinds, t_final, n_points)[0]

@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from imccore.metrics import Metrics, response_metrics, settling_time
+from imccore.metrics import Metrics, finite_metrics, response_metrics, settling_time
 
 T = np.linspace(0.0, 40.0, 40001)
 
@@ -124,3 +124,16 @@ def test_nonuniform_grid_trapezoid() -> None:
     y = 1 - np.exp(-t)
     m = response_metrics(t, y, y, setpoint=1.0, kind="setpoint")
     assert m.iae == pytest.approx(1.0, rel=1e-4)
+
+
+@pytest.mark.parametrize("kind", ["setpoint", "load", "output"])
+def test_uniform_grid_sums_match_the_trapezoid_weights(kind: str) -> None:
+    t = 0.013 * np.arange(1500)
+    y = (1.0 if kind == "setpoint" else 0.0) + np.exp(-t / 3.0) * np.sin(t)
+    u = np.cos(t) * np.exp(-t / 5.0)
+    setpoint = 1.0 if kind == "setpoint" else 0.0
+    general = response_metrics(t, y, u, setpoint=setpoint, kind=kind)
+    uniform = finite_metrics(t, y, u, setpoint, kind, step=0.013)
+    for key, value in general.as_dict().items():
+        other = uniform.as_dict()[key]
+        assert other == (None if value is None else pytest.approx(value, rel=1e-12, abs=1e-15)), key
