@@ -832,6 +832,8 @@ class WaveResult:
     opened: int
     changes: int = 0
     latencies_ms: list = field(default_factory=list)
+    #: (seconds since the change phase began, latency ms) per change: where in time the tail is
+    timeline: list = field(default_factory=list)
     errors: list = field(default_factory=list)
     rss_before: int = 0
     rss_open: int = 0
@@ -849,6 +851,19 @@ class WaveResult:
             return float("nan")
         s = sorted(self.latencies_ms)
         return s[min(len(s) - 1, max(0, int(round(q / 100 * (len(s) - 1)))))]
+
+
+def _worst_window(timeline: list, width: float) -> dict | None:
+    """The ``width``-second window of the change phase with the highest p95 latency (where a stall was)."""
+    if not timeline:
+        return None
+    buckets: dict[int, list[float]] = {}
+    for t, lat in timeline:
+        buckets.setdefault(int(t // width), []).append(lat)
+    key = max(buckets, key=lambda k: sorted(buckets[k])[int(0.95 * (len(buckets[k]) - 1))])
+    lats = sorted(buckets[key])
+    return {"from_s": key * width, "to_s": (key + 1) * width, "changes": len(lats),
+            "p95_ms": lats[int(0.95 * (len(lats) - 1))]}
 
 
 async def _open_sessions(url, n, concurrency, timeout, browser_like, secret_key, errors, thin=True,
@@ -889,7 +904,8 @@ async def run_wave(wave: int, url: str, args, rss_fn, secret_key: str | None, cp
     res.rss_open = rss_fn()
     res.rss_peak = res.rss_open
     cpu0, ccpu0, mcpu0 = cpu_fn(), time.process_time(), _machine_busy_cpu()
-    stop_at = time.monotonic() + args.duration
+    phase_start = time.monotonic()
+    stop_at = phase_start + args.duration
 
     async def driver(s: LambdaSession):
         await asyncio.sleep(random.uniform(0, args.interval))
@@ -898,6 +914,7 @@ async def run_wave(wave: int, url: str, args, rss_fn, secret_key: str | None, cp
             try:
                 lat = await s.change_lambda()
                 res.latencies_ms.append(lat * 1e3)
+                res.timeline.append((round(time.monotonic() - phase_start, 2), round(lat * 1e3, 1)))
                 res.changes += 1
             except Exception as e:
                 res.errors.append(f"change: {e}")
@@ -972,6 +989,8 @@ def summarize(results: list[WaveResult], idle_fresh: int, idle: int, args, extra
             "client_cpu_util": round(r.client_cpu_s / args.duration, 2),
             # CPU used by everything else on the machine (nginx, other users' jobs): high = noisy run
             "other_cpu_util": round(max(0.0, r.machine_cpu_s - r.server_cpu_s - r.client_cpu_s) / args.duration, 2),
+            "worst_5s_window": _worst_window(r.timeline, 5.0),
+            "timeline": r.timeline,
         })
     out = {
         "config": {k: v for k, v in vars(args).items() if k != "func"},
@@ -1098,9 +1117,10 @@ def parse_args(argv=None):
     ap.add_argument("--timeout", type=float, default=10, help="bound of every single wait")
     ap.add_argument("--open-concurrency", type=int, default=2, help="sessions opened at the same time")
     ap.add_argument("--open-timeout", type=float, default=60, help="bound of opening one session (page load)")
-    ap.add_argument("--settle", type=float, default=30, help="max seconds to wait for memory after close")
-    ap.add_argument("--settle-min", type=float, default=12,
-                    help="min seconds to wait after close (> unused-session cleanup + IMC_MEMORY_TRIM_S)")
+    ap.add_argument("--settle", type=float, default=45, help="max seconds to wait for memory after close")
+    ap.add_argument("--settle-min", type=float, default=30,
+                    help="min seconds to wait after close (> unused-session cleanup + the trim's quiet time "
+                         "+ IMC_MEMORY_TRIM_S + the collection itself, several seconds with 60 sessions)")
     ap.add_argument("--cleanup-ms", type=int, default=1000,
                     help="unused-session check interval and lifetime of the started servers")
     ap.add_argument("--no-warmup", dest="warmup", action="store_false", help="skip the small warm-up wave")
