@@ -156,13 +156,13 @@ class TuningCard:
 
     def __init__(self) -> None:
         self.kpis = panes.HTML("", stylesheets=[KPI_CSS], sizing_mode="stretch_width", margin=(4, 5),
-                                 css_classes=["imc-kpis"])
+                                css_classes=["imc-kpis"])
         self.title = panes.Markdown("", margin=(0, 5), css_classes=["imc-card-title"])
         self.badge = panes.HTML("", stylesheets=[theme.BADGE_CSS], margin=(0, 5), css_classes=["imc-badge-pane"])
         self.model = panes.LaTeX("", margin=(0, 5), styles={"overflow-x": "auto"}, sizing_mode="stretch_width")
         self.params = theme.table_pane(css=("imc-params",))
         self.formulas = panes.LaTeX("", margin=(0, 5), styles={"overflow-x": "auto", "font-size": "0.9em"},
-                                      sizing_mode="stretch_width", css_classes=["imc-formulas"])
+                                    sizing_mode="stretch_width", css_classes=["imc-formulas"])
         self.source = theme.message_pane("hint", margin=(0, 5))
         self.margins = theme.table_pane(css=("imc-margins",))
         self.metrics = theme.table_pane(css=("imc-metrics",))

@@ -86,11 +86,11 @@ class Dashboard:
         self.plots = Plots()
         self.card = TuningCard()
         self.general_error = panes.Alert("", alert_type="danger", visible=False, css_classes=["imc-error-general"],
-                                           sizing_mode="stretch_width", margin=(0, 5))
+                                          sizing_mode="stretch_width", margin=(0, 5))
         self.lam_hint = theme.message_pane("hint", css=("imc-lam-hint",))
         self.lam_warning = theme.message_pane("warning", css=("imc-lam-warning",), visible=False)
         self.reduced = panes.LaTeX("", css_classes=["imc-reduced"], visible=False, margin=(0, 10),
-                                     styles={"overflow-x": "auto"}, sizing_mode="stretch_width")
+                                    styles={"overflow-x": "auto"}, sizing_mode="stretch_width")
         self.reduction_steps = theme.message_pane("hint", visible=False)
         self.controls = make_controls(self.state, self._report_rejection)
         before = self.state.values()

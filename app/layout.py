@@ -82,8 +82,7 @@ class DashboardTemplate(pn.template.BootstrapTemplate):
         """Add the page to ``doc`` (default: the current document), with model bookkeeping batched."""
         doc = doc or pn.state.curdoc or curdoc()
         with doc.models.freeze():
-            doc = super().server_doc(doc, title=title, location=location)
-        return doc
+            return super().server_doc(doc, title=title, location=location)
 
 
 def build_layout(d: Dashboard, template: bool = True) -> Any:

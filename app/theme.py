@@ -63,7 +63,7 @@ def message_pane(kind: str, text: str = "", css: tuple[str, ...] = (), **kw: obj
     style = {"error": ERROR_STYLE, "hint": HINT_STYLE, "warning": WARNING_STYLE}[kind]
     kw.setdefault("margin", (0, 10))
     return panes.Markdown(text, styles=dict(style), stylesheets=[TIGHT_CSS], css_classes=[f"imc-{kind}", *css],
-                            **kw)
+                          **kw)
 
 
 def table_pane(text: str = "", css: tuple[str, ...] = (), **kw: object):
@@ -72,7 +72,7 @@ def table_pane(text: str = "", css: tuple[str, ...] = (), **kw: object):
 
     kw.setdefault("margin", (0, 5))
     return panes.HTML(text, stylesheets=[TABLE_CSS], css_classes=["imc-table", *css], sizing_mode="stretch_width",
-                        **kw)
+                      **kw)
 
 
 #: A view's box: a plain Column styled as a card (a Panel Card costs a session about four times the
@@ -90,7 +90,7 @@ def box_title(title: str):
     from . import panes
 
     return panes.HTML(f'<div class="imc-box-title">{html.escape(title)}</div>', stylesheets=[BOX_TITLE_CSS],
-                        sizing_mode="stretch_width", margin=0)
+                      sizing_mode="stretch_width", margin=0)
 
 
 def box(title: str, *objects: object, css: str, flex: str = "1 1 auto", **kw: object):

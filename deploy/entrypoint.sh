@@ -35,6 +35,7 @@
 #   IMC_MEMORY_TRIM_S           after sessions are discarded: gc + malloc_trim at most every N s
 #                               [10; 0 = off] (server_setup.py), run once no browser message came
 #                               for IMC_MEMORY_TRIM_QUIET_S [3] or after IMC_MEMORY_TRIM_MAX_DEFER_S [300]
+#   IMC_GC_WARN_S               log a warning for a full garbage collection longer than N s [0.25]
 #   OMP_NUM_THREADS, OPENBLAS_NUM_THREADS, MKL_NUM_THREADS   [1 each]
 #   PYTHONMALLOC                [malloc] (see below)
 #   IMC_PANEL                   panel executable [panel]

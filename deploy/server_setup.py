@@ -122,7 +122,8 @@ def _log_slow_collections(threshold_s: float) -> None:
 
 _log_slow_collections(float(os.environ.get("IMC_GC_WARN_S", "0.25")))
 
-if float(os.environ.get("IMC_MEMORY_TRIM_S", "10")) > 0:
-    _enable_memory_trim(float(os.environ.get("IMC_MEMORY_TRIM_S", "10")),
+_TRIM_PERIOD_S = float(os.environ.get("IMC_MEMORY_TRIM_S", "10"))
+if _TRIM_PERIOD_S > 0:
+    _enable_memory_trim(_TRIM_PERIOD_S,
                         quiet_s=float(os.environ.get("IMC_MEMORY_TRIM_QUIET_S", "3")),
                         max_defer_s=float(os.environ.get("IMC_MEMORY_TRIM_MAX_DEFER_S", "300")))
