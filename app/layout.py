@@ -9,6 +9,7 @@ from bokeh.document import Document
 from bokeh.io import curdoc
 
 from . import theme
+from .browser import install_fixes
 from .downloads import download_buttons
 from .presets import preset_panel
 
@@ -82,6 +83,7 @@ class DashboardTemplate(pn.template.BootstrapTemplate):
         """Add the page to ``doc`` (default: the current document), with model bookkeeping batched."""
         doc = doc or pn.state.curdoc or curdoc()
         with doc.models.freeze():
+            install_fixes(doc)
             return super().server_doc(doc, title=title, location=location)
 
 

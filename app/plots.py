@@ -13,6 +13,7 @@ from bokeh.core.properties import value
 from bokeh.models import (
     ColumnDataSource,
     CustomJSTransform,
+    DataRange1d,
     HoverTool,
     Legend,
     LegendItem,
@@ -39,6 +40,10 @@ def _figure(title: str, x_label: str, y_label: str, **kw: Any) -> figure:
                  tools=TOOLS, toolbar_location="right", x_axis_label=x_label, y_axis_label=y_label,
                  min_border_left=50, **kw)
     fig.toolbar.logo = None
+    for axis_range in (fig.x_range, fig.y_range):
+        if isinstance(axis_range, DataRange1d):
+            # The browser computes auto-ranges; echoing each to the server is a message per axis per update.
+            axis_range.syncable = False
     fig.title.text_font_size = "11pt"
     fig.xaxis.axis_label_text_font_style = fig.yaxis.axis_label_text_font_style = "normal"
     fig.grid.grid_line_alpha = 0.4

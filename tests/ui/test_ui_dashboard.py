@@ -182,3 +182,51 @@ def test_downloads(page, page_log, ui_served, kind, tmp_path):
         rows = [r for r in csv.DictReader(text.splitlines()) if r["kind"] == "load" and r["loop"] == "imc"]
         np.testing.assert_allclose([float(r["y"]) for r in rows], snap.analysis.imc["load"].y, rtol=1e-8)
     assert page_log.errors == []
+
+
+UNCHANGED_CSS_WRITES = """() => {
+  const {InlineStyleSheet} = Bokeh.require("core/dom");
+  const sheet = new InlineStyleSheet(":host { left: 1px; }");
+  document.head.append(sheet.el);
+  const records = [];
+  const observer = new MutationObserver((m) => records.push(...m));
+  observer.observe(sheet.el, {childList: true, characterData: true, subtree: true});
+  sheet.replace(":host { left: 1px; }");
+  const same = observer.takeRecords().length;
+  sheet.replace(":host { left: 2px; }");
+  const changed = observer.takeRecords().length;
+  observer.disconnect();
+  sheet.el.remove();
+  return [same, changed, sheet.css];
+}"""
+
+
+def test_bokeh_skips_unchanged_stylesheet_writes(page, page_log, ui_served):
+    """The browser fix of app/browser.py is live: rewriting a stylesheet with its own text touches no DOM."""
+    open_app(page, ui_served)
+    page.wait_for_function("() => Bokeh.require('core/dom').InlineStyleSheet.prototype"
+                           ".__imc_unchanged_css_skipped === true", timeout=10_000)
+    same, changed, css = page.evaluate(UNCHANGED_CSS_WRITES)
+    assert (same, changed, css) == (0, 1, ":host { left: 2px; }")
+    assert page_log.errors == []
+
+
+def test_auto_ranges_are_not_echoed_to_the_server(page, page_log, ui_served):
+    """After a λ change the browser sends the server its new λ, not the auto-ranges it recomputed."""
+    dash = open_app(page, ui_served)
+    sent = []
+    cdp = page.context.new_cdp_session(page)
+    cdp.send("Network.enable")
+    cdp.on("Network.webSocketFrameSent", lambda e: sent.append(e["response"]["payloadData"]))
+    y0 = browser_y(page)
+    slider = dash.controls["lam"].widget._slider
+    slider_id = next(iter(slider._models.values()))[0].id
+    page.evaluate("([id, v]) => { Bokeh.documents[0].get_model_by_id(id).value = v; }",
+                  [slider_id, round(dash.state.lam * 1.5, 3)])
+    wait_until(lambda: not np.array_equal(browser_y(page), y0), what="the re-rendered plot")
+    time.sleep(1.0)
+    changes = [json.loads(f) for f in sent if f.startswith('{"events"')]
+    attrs = {e.get("attr") for c in changes for e in c["events"]}
+    assert "value" in attrs
+    assert not attrs & {"start", "end"}, f"range echoes sent: {changes}"
+    assert page_log.errors == []
