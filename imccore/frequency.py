@@ -37,6 +37,7 @@ import cmath
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -194,8 +195,18 @@ class _Loop:
         return _horner(self.num, s) / _horner(self.den, s)
 
     def delay(self, omega: FloatArray) -> ComplexArray:
-        """``exp(-j w theta)``."""
-        return np.exp(-1j * self.theta * omega)
+        """``exp(-j w theta)``.
+
+        On long grids ``cos`` and ``sin`` of ``-w theta`` give the same values as the complex ``np.exp`` about
+        10 % faster (no exponential of the zero real part); on a few points the single call is cheaper.
+        """
+        if omega.size < 128:
+            return np.exp(-1j * self.theta * omega)
+        phase = -self.theta * omega
+        out = np.empty(phase.shape, dtype=complex)
+        np.cos(phase, out=out.real)
+        np.sin(phase, out=out.imag)
+        return out
 
     def __call__(self, omega: FloatArray) -> ComplexArray:
         """Exact ``L(j w)``."""
@@ -321,9 +332,13 @@ def _fujiwara(p: list[float]) -> float:
     lead = abs(p[0])
     best = 0.0
     for i in range(1, n + 1):
-        ratio = abs(p[i]) / lead * (0.5 if i == n else 1.0)
+        ratio = abs(p[i]) / lead
+        if i == n:
+            ratio *= 0.5
         if ratio > 0.0:
-            best = max(best, ratio ** (1.0 / i))
+            root = ratio ** (1.0 / i)
+            if root > best:
+                best = root
     return 2.0 * best
 
 
@@ -412,19 +427,31 @@ def frequency_data(
     return _frequency_data(_make_loop(plant, controller), n_points, omega)
 
 
-def _frequency_data(loop: _Loop, n_points: int, omega: ArrayLike | None,
-                    band: tuple[float, float] | None = None) -> FrequencyData:
+def _frequency_data(
+    loop: _Loop, n_points: int, omega: ArrayLike | None, band: tuple[float, float] | None = None
+) -> FrequencyData:
     low, high = _band(loop) if band is None else band
-    w_low = 1e-2 * low
+    w, fine = _data_grid(loop, n_points, omega, low, high)
+    return _frequency_data_on(loop, w, loop.rational(w), 1e-2 * low, fine)
+
+
+def _data_grid(
+    loop: _Loop, n_points: int, omega: ArrayLike | None, low: float, high: float
+) -> tuple[FloatArray, bool]:
+    """Frequencies of :func:`frequency_data` and whether their phase can be unwrapped step by step."""
     if omega is None:
-        n = check_int("n_points", n_points, 2, 100000)
-        w = _log_grid(w_low, 10.0 * high, n)
+        valid = type(n_points) is int and 2 <= n_points <= 100000  # the common case, without the checker's call
+        n = n_points if valid else check_int("n_points", n_points, 2, 100000)
+        w = _log_grid(1e-2 * low, 10.0 * high, n)
         fine = math.log10(1e3 * high / low) / (n - 1) <= 1.0 / _POINTS_PER_DECADE
     else:
         w = _check_omega(omega)
         fine = w.size == 1 or float(np.diff(np.log(w)).max()) <= math.log(10.0) / _POINTS_PER_DECADE * (1.0 + 1e-9)
-    fine = fine and all(zeta >= _UNWRAP_DAMPING for _, zeta in loop.resonances)
-    lr = loop.rational(w)
+    return w, fine and all(zeta >= _UNWRAP_DAMPING for _, zeta in loop.resonances)
+
+
+def _frequency_data_on(loop: _Loop, w: FloatArray, lr: ComplexArray, w_low: float, fine: bool) -> FrequencyData:
+    """:class:`FrequencyData` from the rational part ``lr`` of the loop response at ``w``."""
     phase = _rational_phase(loop, w, lr, w_low, fine)
     l_exact = lr
     if loop.theta > 0.0:
@@ -473,21 +500,32 @@ def margins(plant: ProcessModel, controller: Rational) -> Margins:
 def frequency_analysis(plant: ProcessModel, controller: Rational, n_points: int = 500) -> tuple[FrequencyData, Margins]:
     """``(frequency_data(plant, controller, n_points), margins(plant, controller))`` from one loop build."""
     loop = _make_loop(plant, controller)
-    band = _band(loop)
-    return _frequency_data(loop, n_points, None, band), _margins(loop, band)
+    low, high = band = _band(loop)
+    w, fine = _data_grid(loop, n_points, None, low, high)
+    w_log, dln = _scan_log_grid(loop, band)
+    lr = loop.rational(np.concatenate((w, w_log)))  # one pass for both grids
+    fd = _frequency_data_on(loop, w, lr[: w.size], 1e-2 * low, fine)
+    return fd, _margins(loop, band, (w_log, dln, lr[w.size :]))
 
 
-def _margins(loop: _Loop, band: tuple[float, float] | None = None) -> Margins:
-    omega, lr, phase_end = _scan_grid(loop, band)
+def _margins(
+    loop: _Loop,
+    band: tuple[float, float] | None = None,
+    log_part: tuple[FloatArray, float, ComplexArray] | None = None,
+) -> Margins:
+    omega, lr, phase_end = _scan_grid(loop, band, log_part)
     l_exact = lr * loop.delay(omega) if loop.theta > 0.0 else lr
     mag = np.abs(lr)
-    gc, l_gc, pc, l_pc, downward = (a.tolist() for a in _crossovers(loop, omega, mag, l_exact, phase_end))
-    gm, w180 = _gain_margin(pc, l_pc)
+    with np.errstate(divide="ignore", invalid="ignore"):  # log|L| of 0, |S| at L = -1, Newton on a pole...
+        gc_arr, l_gc_arr, pc_arr, l_pc_arr, down_arr = _crossovers(loop, omega, mag, l_exact, phase_end)
+        (ms, w_ms), (mt, w_mt) = _peaks(loop, omega, mag, l_exact)
+    gc, l_gc, pc, downward = gc_arr.tolist(), l_gc_arr.tolist(), pc_arr.tolist(), down_arr.tolist()
+    gains = [abs(value) for value in l_pc_arr.tolist()]
+    gm, w180 = _gain_margin(pc, gains)
     pm, wc = _phase_margin(gc, l_gc)
-    (ms, w_ms), (mt, w_mt) = _peaks(loop, omega, mag, l_exact)
     # |L| >= 1 where the delay-resolved scan stops only when it was cut short (pathological loop): more than
     # a thousand phase turns outside the unit circle, hence unstable.
-    cut_short = loop.theta > 0.0 and mag[int(np.searchsorted(omega, phase_end, side="right")) - 1] >= 1.0
+    cut_short = loop.theta > 0.0 and mag[int(omega.searchsorted(phase_end, side="right")) - 1] >= 1.0
     return Margins(
         gm=gm,
         gm_db=20.0 * math.log10(gm) if gm > 0.0 else -math.inf,
@@ -501,7 +539,7 @@ def _margins(loop: _Loop, band: tuple[float, float] | None = None) -> Margins:
         w_mt=w_mt,
         gain_crossovers=tuple(gc),
         phase_crossovers=tuple(pc),
-        stable=not cut_short and _nyquist_stable(loop, complex(l_exact[0]), l_pc, downward, pc, ms),
+        stable=not cut_short and _nyquist_stable(loop, complex(l_exact[0]), gains, downward, pc, ms),
     )
 
 
@@ -530,7 +568,8 @@ def _rational_phase(loop: _Loop, w: FloatArray, lr: ComplexArray, w_low: float, 
     if fine and w[0] <= w_low * (1.0 + 1e-9):
         phase = np.empty(w.size)
         phase[0] = 0.0
-        np.cumsum(np.angle(lr[1:] / lr[:-1]), out=phase[1:])
+        ratio = lr[1:] / lr[:-1]
+        np.add.accumulate(np.arctan2(ratio.imag, ratio.real), out=phase[1:])  # cumsum of np.angle, unwrapped
         first = cmath.phase(complex(lr[0]))
         phase += first + 2.0 * math.pi * round((_low_frequency_phase(loop) - first) / (2.0 * math.pi))
         return phase
@@ -550,21 +589,25 @@ def _rational_phase(loop: _Loop, w: FloatArray, lr: ComplexArray, w_low: float, 
 # --------------------------------------------------------------------------------------------------------------
 
 
-def _scan_grid(loop: _Loop, band: tuple[float, float] | None = None) -> tuple[FloatArray, ComplexArray, float]:
+def _scan_grid(
+    loop: _Loop,
+    band: tuple[float, float] | None = None,
+    log_part: tuple[FloatArray, float, ComplexArray] | None = None,
+) -> tuple[FloatArray, ComplexArray, float]:
     """Scan frequencies, the rational response there, and the end of the range scanned for phase crossovers.
 
     A log grid (40 points per decade) spans two decades beyond every loop feature. With a dead time, points
     ``0.5 / theta`` apart are added from where the log grid gets coarser than that in ``w theta`` up to two
     phase turns past the last frequency where ``|L|`` still matters (see :func:`_last_relevant_frequency`).
+    ``log_part`` is the log grid, its step in ``log w`` and the rational response there when already known.
     """
     low, high = _band(loop) if band is None else band
-    w_lo, w_hi = 1e-2 * low, 1e2 * high
-    n_log = max(int(math.ceil(_POINTS_PER_DECADE * math.log10(w_hi / w_lo))) + 1, 2)
-    w_log = _log_grid(w_lo, w_hi, n_log)
-    dln = math.log(w_hi / w_lo) / (n_log - 1)
-    if loop.resonances:
-        w_log = np.unique(np.concatenate((w_log, _resonance_points(loop.resonances, w_lo, w_hi))))
-    lr_log = loop.rational(w_log)
+    w_hi = 1e2 * high
+    if log_part is None:
+        w_log, dln = _scan_log_grid(loop, (low, high))
+        lr_log = loop.rational(w_log)
+    else:
+        w_log, dln, lr_log = log_part
     if loop.theta == 0.0:
         return w_log, lr_log, w_hi
     delay_dln = loop.theta * dln
@@ -579,11 +622,21 @@ def _scan_grid(loop: _Loop, band: tuple[float, float] | None = None) -> tuple[Fl
     w_lin = w_lin0 + step * np.arange(n_lin)
     if loop.resonances:  # keep the resonance points inside the linear part too
         w_lin = np.unique(np.concatenate((w_lin, _resonance_points(loop.resonances, w_lin0, w_lin[-1]))))
-    i0 = int(np.searchsorted(w_log, w_lin0))
-    i1 = int(np.searchsorted(w_log, w_lin[-1], side="right"))
+    i0 = int(w_log.searchsorted(w_lin0))
+    i1 = int(w_log.searchsorted(w_lin[-1], side="right"))
     omega = np.concatenate((w_log[:i0], w_lin, w_log[i1:]))
     lr = np.concatenate((lr_log[:i0], loop.rational(w_lin), lr_log[i1:]))
     return omega, lr, float(w_lin[-1])
+
+
+def _scan_log_grid(loop: _Loop, band: tuple[float, float]) -> tuple[FloatArray, float]:
+    """The log part of the scan grid (with the resonance points) and its step in ``log w``."""
+    w_lo, w_hi = 1e-2 * band[0], 1e2 * band[1]
+    n_log = max(int(math.ceil(_POINTS_PER_DECADE * math.log10(w_hi / w_lo))) + 1, 2)
+    w_log = _log_grid(w_lo, w_hi, n_log)
+    if loop.resonances:
+        w_log = np.unique(np.concatenate((w_log, _resonance_points(loop.resonances, w_lo, w_hi))))
+    return w_log, math.log(w_hi / w_lo) / (n_log - 1)
 
 
 def _last_relevant_frequency(w: FloatArray, mag: FloatArray) -> float:
@@ -592,9 +645,12 @@ def _last_relevant_frequency(w: FloatArray, mag: FloatArray) -> float:
     Negligible is ``|L| < 0.05`` or, for a biproper loop, within 2 % of its high-frequency gain: later phase
     crossovers cannot change stability and have gain margins no closer to 1 than the ones before.
     """
-    tail = mag[-1]
-    relevant = (mag >= 1.0) | ((mag >= _NEGLIGIBLE_GAIN) & (np.abs(mag - tail) > 0.02 * tail))
-    idx = np.flatnonzero(relevant)
+    tail = float(mag[-1])
+    if tail < 0.8 * _NEGLIGIBLE_GAIN:  # then |L| >= 0.05 already implies |L - tail| > 2 % of tail (and |L| >= 1 does)
+        relevant = mag >= _NEGLIGIBLE_GAIN
+    else:
+        relevant = (mag >= 1.0) | ((mag >= _NEGLIGIBLE_GAIN) & (np.abs(mag - tail) > 0.02 * tail))
+    idx = relevant.nonzero()[0]
     last = int(idx[-1]) + 1 if idx.size else 0
     return float(w[min(last, w.size - 1)])
 
@@ -608,29 +664,36 @@ def _crossovers(
     ``arg(-L)`` (through 0, not through pi) up to ``phase_end``, plus pairs of crossings hidden between grid
     points near a grid extremum of either function (:func:`_touching_brackets`); all are refined together
     (:func:`_newton_in_brackets`). ``w = 0`` is a phase crossover of a loop without integrator with ``L(0) < 0``.
+    Called under ``np.errstate(divide="ignore", invalid="ignore")`` (``log 0``, Newton steps on a pole).
     """
-    with np.errstate(divide="ignore"):
-        log_mag = np.log(mag)
+    log_mag = np.log(mag)
     above = log_mag >= 0.0
-    ig = np.flatnonzero(above[:-1] != above[1:])
-    n = int(np.searchsorted(omega, phase_end, side="right"))
-    ang = np.angle(-l_exact[:n])
+    ig = (above[:-1] != above[1:]).nonzero()[0]
+    n = int(omega.searchsorted(phase_end, side="right"))
+    minus = -l_exact[:n]
+    ang = np.arctan2(minus.imag, minus.real)  # np.angle(-L) without its wrapper
     positive = ang > 0.0
-    ip = np.flatnonzero((positive[:-1] != positive[1:]) & (np.abs(ang[:-1]) + np.abs(ang[1:]) < math.pi))
-    brackets = [
-        (omega[ig], omega[ig + 1], log_mag[ig], log_mag[ig + 1], np.ones(ig.size, dtype=bool)),
-        (omega[ip], omega[ip + 1], ang[ip], ang[ip + 1], np.zeros(ip.size, dtype=bool)),
-    ]
+    ip = (positive[:-1] != positive[1:]).nonzero()[0]
+    abs_ang = np.abs(ang)
+    ip = ip[abs_ang[ip] + abs_ang[ip + 1] < math.pi]
+    rows = np.concatenate((ig, ip))
+    lo, hi = omega[rows], omega[rows + 1]
+    f_lo = np.concatenate((log_mag[ig], ang[ip]))
+    f_hi = np.concatenate((log_mag[ig + 1], ang[ip + 1]))
+    is_gain = np.arange(rows.size) < ig.size
     touching = _touching_brackets(loop, omega, log_mag, True) + _touching_brackets(loop, omega[:n], ang, False)
     if touching:
-        brackets.append(tuple(np.array(col) for col in zip(*touching, strict=True)))  # type: ignore[arg-type]
-    lo, hi, f_lo, f_hi, is_gain = (np.concatenate(col) for col in zip(*brackets, strict=True))
+        extra = [np.array(col) for col in zip(*touching, strict=True)]
+        lo, hi, f_lo, f_hi, is_gain = (
+            np.concatenate((col, more)) for col, more in zip((lo, hi, f_lo, f_hi, is_gain), extra, strict=True)
+        )
     roots, values = _newton_in_brackets(loop, lo, hi, f_lo, f_hi, is_gain)
     if touching:
         order = np.argsort(roots, kind="stable")
         roots, values, is_gain, f_lo = roots[order], values[order], is_gain[order], f_lo[order]
+    is_phase = ~is_gain
     gc, l_gc = roots[is_gain], values[is_gain]
-    pc, l_pc, downward = roots[~is_gain], values[~is_gain], ~(f_lo[~is_gain] > 0.0)
+    pc, l_pc, downward = roots[is_phase], values[is_phase], ~(f_lo[is_phase] > 0.0)
     keep = l_pc.real < 0.0
     pc, l_pc, downward = pc[keep], l_pc[keep], downward[keep]
     if loop.integrators == 0 and loop.g0 < 0.0:
@@ -649,8 +712,8 @@ def _touching_brackets(
     grid extremum with both neighbours on the same side of 0) are refined by Brent's method; when the true
     extremum is across 0, the two sides become brackets ``(lo, hi, f_lo, f_hi, is_gain)``.
     """
-    slope = np.diff(f)
-    near = np.flatnonzero((slope[:-1] * slope[1:] < 0.0) & (np.abs(f[1:-1]) < _TOUCH_LEVEL)) + 1
+    slope = f[1:] - f[:-1]  # np.diff without its wrapper
+    near = ((slope[:-1] * slope[1:] < 0.0) & (np.abs(f[1:-1]) < _TOUCH_LEVEL)).nonzero()[0] + 1
     if near.size == 0:
         return []
     fc = f[near]
@@ -688,24 +751,34 @@ def _newton_in_brackets(
     argument; see :func:`_crossing_function`). It converges cubically, so once every relative step is below
     ``1e-4`` the next iterate is exact to about ``1e-12``: it is returned with the exact ``L`` there. If an
     iterate leaves its bracket or the iteration has not settled after a few steps, the bracket-keeping
-    :func:`_safeguarded_newton` takes over.
+    :func:`_safeguarded_newton` takes over. Called under ``np.errstate(divide="ignore", invalid="ignore")``.
     """
     if lo.size == 0:
         return lo, np.empty(0, dtype=complex)
     powers, coeffs = _value_and_derivative_matrix(loop)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = lo + f_lo / (f_lo - f_hi) * (hi - lo)
-        x = np.where((x >= lo) & (x <= hi), x, 0.5 * (lo + hi))
-        for _ in range(_FAST_STEPS):
-            f, df, d2f, _ = _crossing_function(loop, x, is_gain, powers, coeffs)
-            step = 2.0 * f * df / (2.0 * df * df - f * d2f)  # Halley: cubic convergence
-            x_new = x - step
-            if not ((x_new >= lo) & (x_new <= hi)).all():  # also catches NaN steps
-                break
-            if (np.abs(step) <= _FINAL_STEP * x).all():
-                return x_new, loop(x_new)
-            x = x_new
-    return _safeguarded_newton(loop, lo, hi, f_lo, f_hi, is_gain, powers, coeffs)
+    pick = _part_picker(is_gain)
+    count = lo.size
+    x = _interpolated_start(lo, hi, f_lo, f_hi)
+    for _ in range(_FAST_STEPS):
+        f, df, d2f = _crossing_function(loop, x, pick, powers, coeffs)
+        step = 2.0 * f * df / (2.0 * df * df - f * d2f)  # Halley: cubic convergence
+        x_new = x - step
+        # np.count_nonzero(...) == size is a cheaper .all(); the bracket test also catches NaN steps
+        if np.count_nonzero((x_new >= lo) & (x_new <= hi)) < count:
+            break
+        if np.count_nonzero(np.abs(step) <= _FINAL_STEP * x) == count:
+            return x_new, loop(x_new)
+        x = x_new
+    return _safeguarded_newton(loop, lo, hi, f_lo, f_hi, pick, powers, coeffs)
+
+
+def _interpolated_start(lo: FloatArray, hi: FloatArray, f_lo: FloatArray, f_hi: FloatArray) -> FloatArray:
+    """Zeros of the secants through the bracket ends, or the midpoints where those fall outside (or are NaN)."""
+    x = lo + f_lo / (f_lo - f_hi) * (hi - lo)
+    inside = (x >= lo) & (x <= hi)
+    if np.count_nonzero(inside) == x.size:
+        return x
+    return np.where(inside, x, 0.5 * (lo + hi))
 
 
 def _safeguarded_newton(
@@ -714,22 +787,19 @@ def _safeguarded_newton(
     hi: FloatArray,
     f_lo: FloatArray,
     f_hi: FloatArray,
-    is_gain: NDArray[np.bool_],
+    pick: NDArray[np.intp],
     powers: NDArray[np.int_],
     coeffs: ComplexArray,
     max_iter: int = 100,
 ) -> tuple[FloatArray, ComplexArray]:
     """Newton's method that keeps each bracket around its sign change and bisects when a step would leave it."""
     positive_lo = f_lo > 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = lo + f_lo / (f_lo - f_hi) * (hi - lo)
-    x = np.where((x >= lo) & (x <= hi), x, 0.5 * (lo + hi))
+    x = _interpolated_start(lo, hi, f_lo, f_hi)
     for _ in range(max_iter):
-        f, df, _, _ = _crossing_function(loop, x, is_gain, powers, coeffs)
+        f, df, _ = _crossing_function(loop, x, pick, powers, coeffs)
         same = (f > 0.0) == positive_lo
         lo, hi = np.where(same, x, lo), np.where(same, hi, x)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_new = x - f / df
+        x_new = x - f / df
         clipped = np.clip(x_new, lo, hi)
         bisect = ~(np.abs(clipped - x_new) <= 1e-9 * x)  # a rounding-level poke outside is clipped, not bisected
         x_new = np.where(bisect, 0.5 * (lo + hi), clipped)
@@ -753,14 +823,17 @@ def _value_and_derivative_matrix(loop: _Loop) -> tuple[NDArray[np.int_], Complex
 
 
 def _crossing_function(
-    loop: _Loop, w: FloatArray, is_gain: NDArray[np.bool_], powers: NDArray[np.int_], coeffs: ComplexArray
-) -> tuple[FloatArray, FloatArray, FloatArray, ComplexArray]:
-    """``log|L|`` or ``arg(-L)`` at ``w`` (rows chosen by ``is_gain``), its first two ``w``-derivatives, and ``L``.
+    loop: _Loop, w: FloatArray, pick: NDArray[np.intp], powers: NDArray[np.int_], coeffs: ComplexArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``log|L|`` or ``arg(-L)`` at ``w`` (rows chosen by ``pick``) and its first two ``w``-derivatives.
 
     Both functions are parts of ``log(-L)`` (argument in ``(-pi, pi]``). With ``a = num'/num``, ``b = den'/den``
     at ``s = j w``: ``d log(L)/dw = j (a - b) - j theta`` and ``d2 log(L)/dw2 = -(num''/num - a**2 - den''/den
-    + b**2)``.
+    + b**2)``. ``pick`` indexes the real and imaginary parts of a complex array viewed as floats (see
+    :func:`_part_picker`): one gather instead of ``np.where`` on the real and imaginary views.
     """
+    # Complex powers and product on purpose: a real-arithmetic evaluation is a little cheaper but moves the roots
+    # by an ulp, which margins such as the phase margin at a large ``theta wc`` amplify to ~1e-11.
     n, d, dn, dd, d2n, d2d = (np.power.outer(1j * w, powers) @ coeffs).T
     value = n / d
     a, b = dn / n, dd / d
@@ -769,11 +842,12 @@ def _crossing_function(
     if loop.theta > 0.0:
         value *= loop.delay(w)
         dlog -= 1j * loop.theta
-    log_minus = np.log(-value)
-    f = np.where(is_gain, log_minus.real, log_minus.imag)
-    df = np.where(is_gain, dlog.real, dlog.imag)
-    d2f = np.where(is_gain, d2log.real, d2log.imag)
-    return f, df, d2f, value
+    return np.log(-value).view(float)[pick], dlog.view(float)[pick], d2log.view(float)[pick]
+
+
+def _part_picker(is_gain: NDArray[np.bool_]) -> NDArray[np.intp]:
+    """Indices into ``z.view(float)`` of ``z.real`` where ``is_gain`` and of ``z.imag`` elsewhere."""
+    return 2 * np.arange(is_gain.size) + ~is_gain
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -781,18 +855,19 @@ def _crossing_function(
 # --------------------------------------------------------------------------------------------------------------
 
 
-def _gain_margin(pc: list[float], l_pc: list[complex]) -> tuple[float, float | None]:
-    """``GM`` closest to 1 in the log sense over the phase crossovers (first on ties), and its frequency."""
-    best: tuple[float, float, float | None] = (math.inf, 0.0, None)  # (|log GM|, |L|, w)
-    for w, value in zip(pc, l_pc, strict=True):
-        gain = abs(value)
+def _gain_margin(pc: list[float], gains: list[float]) -> tuple[float, float | None]:
+    """``GM`` closest to 1 in the log sense over the phase crossovers (first on ties), and its frequency.
+
+    ``gains`` are the ``|L|`` at the phase crossovers ``pc``.
+    """
+    best_dist, best_gain, w180 = math.inf, 0.0, None
+    for w, gain in zip(pc, gains, strict=True):
         dist = abs(math.log(gain)) if gain > 0.0 else math.inf
-        if dist < best[0] or best[2] is None:
-            best = (dist, gain, w)
-    _, gain, w180 = best
+        if dist < best_dist or w180 is None:
+            best_dist, best_gain, w180 = dist, gain, w
     if w180 is None:
         return math.inf, None
-    return (1.0 / gain if gain > 0.0 else math.inf), w180
+    return (1.0 / best_gain if best_gain > 0.0 else math.inf), w180
 
 
 def _phase_margin(gc: list[float], l_gc: list[complex]) -> tuple[float, float | None]:
@@ -820,9 +895,11 @@ def _delay_margin(gc: list[float], l_gc: list[complex]) -> float:
 def _peaks(
     loop: _Loop, omega: FloatArray, mag: FloatArray, l_exact: ComplexArray
 ) -> tuple[tuple[float, float], tuple[float, float]]:
-    """``(Ms, w_ms), (Mt, w_mt)``: grid maxima refined locally, compared with the ``w -> 0`` and ``w -> inf`` limits."""
-    with np.errstate(divide="ignore"):
-        sens = 1.0 / np.abs(1.0 + l_exact)
+    """``(Ms, w_ms), (Mt, w_mt)``: grid maxima refined locally, compared with the ``w -> 0`` and ``w -> inf`` limits.
+
+    Called under ``np.errstate(divide="ignore")`` (``|S| = inf`` where ``L = -1`` on the grid).
+    """
+    sens = 1.0 / np.abs(1.0 + l_exact)
     comp = mag * sens
     (s0, t0), (s_inf, t_inf) = _limits(loop)
     s_peak = _refined_peak(loop, omega, sens, _sensitivity_at, ((0.0, s0), (math.inf, s_inf)))
@@ -867,11 +944,8 @@ def _refined_peak(
 
 def _peak_candidates(values: FloatArray, top: int, count: int = 3) -> list[int]:
     """The grid maximum ``top`` and the highest other grid local maxima at least 90 % as high (``count`` in all)."""
-    high = np.flatnonzero(values >= _PEAK_RIVAL * values[top])
-    if high.size == 1:
-        return [top]
-    high = high[(high > 0) & (high < values.size - 1)]
-    rivals = high[(values[high] >= values[high - 1]) & (values[high] > values[high + 1])]
+    inner = values[1:-1]
+    rivals = ((inner >= _PEAK_RIVAL * values[top]) & (inner >= values[:-2]) & (inner > values[2:])).nonzero()[0] + 1
     rivals = rivals[rivals != top]
     if rivals.size >= count:
         rivals = rivals[np.argsort(values[rivals])[::-1][: count - 1]]
@@ -889,7 +963,7 @@ def _refine_maximum(
     if i == 0 or i == omega.size - 1:
         return float(omega[i]), float(values[i])
     lo, hi, x = math.log(omega[i - 1]), math.log(omega[i + 1]), math.log(omega[i])
-    x, value = _brent_maximum(lambda t: func(loop, t), lo, hi, x, float(values[i]))
+    x, value = _brent_maximum(partial(func, loop), lo, hi, x, float(values[i]))
     return math.exp(x), value
 
 
@@ -973,7 +1047,7 @@ def _s_t_of(value: float) -> tuple[float, float]:
 
 
 def _nyquist_stable(
-    loop: _Loop, l_low: complex, l_pc: list[complex], downward: list[bool], pc: list[float], ms: float
+    loop: _Loop, l_low: complex, gains: list[float], downward: list[bool], pc: list[float], ms: float
 ) -> bool:
     """Closed-loop stability: no closed-loop pole in the closed right half plane (``Z = P - W = 0``).
 
@@ -982,17 +1056,16 @@ def _nyquist_stable(
     ``-1`` is ``W = 2 c + m``: ``c`` is the signed count of crossings of the ray ``(-inf, -1)`` above the
     first scan frequency ``w_low`` (``+1`` downwards), and ``m`` folds the winding of the piece
     ``|w| < w_low`` (about ``-k pi`` for ``k`` integrators) to whole turns with the argument of
-    ``1 + L(j w_low)`` (``l_low``). The closing arc at infinity adds nothing when ``|L(j inf)| < 1``; a loop
-    with ``|L(j inf)| >= 1`` and a dead time has infinitely many unstable closed-loop poles (delay-free ones
-    are decided by the characteristic polynomial).
+    ``1 + L(j w_low)`` (``l_low``); ``gains`` are the ``|L|`` at the phase crossovers ``pc``. The closing arc
+    at infinity adds nothing when ``|L(j inf)| < 1``; a loop with ``|L(j inf)| >= 1`` and a dead time has
+    infinitely many unstable closed-loop poles (delay-free ones are decided by the characteristic polynomial).
     """
     if not math.isfinite(ms):
         return False
     if loop.rel_degree < 0 or (loop.rel_degree == 0 and abs(loop.g_inf) >= 1.0):
         return loop.theta == 0.0 and _closed_loop_poles_stable(loop)
     c = 0
-    for w, value, down in zip(pc, l_pc, downward, strict=True):
-        gain = abs(value)
+    for w, gain, down in zip(pc, gains, downward, strict=True):
         if w > 0.0 and abs(gain - 1.0) <= 1e-12:
             return False  # -1 on the Nyquist plot: marginal
         if w > 0.0 and gain > 1.0:
