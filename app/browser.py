@@ -6,7 +6,7 @@ and the next CSS lookup of a visual (text and fill colours, which Bokeh reads fr
 properties at every paint) forces a full style recalculation: about 95 of them per λ change on this
 dashboard, 40-60 ms of the browser's main thread. Skipping writes that change nothing leaves the
 result identical and the work per change about a third smaller (measured with Chromium's
-Performance metrics: 183 -> 120 ms main-thread time per change, 82 -> 24 style recalculations).
+Performance metrics: 183 -> 128 ms main-thread time per change, 82 -> 24 style recalculations).
 """
 
 from __future__ import annotations

@@ -97,10 +97,10 @@ def _one_line(err: BaseException) -> str:
     return text if len(text) <= 160 else text[:157] + "..."
 
 
-#: Delay (ms) before Panel processes a slider's pending browser events (Panel's default is 50): none,
-#: the next turn of the server's loop. Events that arrive meanwhile, or while an update is computed,
-#: are merged (only the latest value is processed); a fast λ drag is paced by the dashboard itself.
-SLIDER_DEBOUNCE_MS = 0
+#: Delay (ms) before Panel processes a slider's pending browser events (Panel's default is 50). Events
+#: that arrive meanwhile, or while an update is computed, are merged: only the latest value is processed.
+#: 0 ms was tried: no gain in the browser benchmark, and with 60 sessions p95 89 ms instead of 55 ms.
+SLIDER_DEBOUNCE_MS = 5
 
 
 class GuardedFloatSlider(Guarded, pn.widgets.FloatSlider):
