@@ -18,6 +18,7 @@ import pytest
 
 import imccore as ic
 from app import engine
+from app.browser import PATCH_MARKER
 from imccore.paper import EXAMPLES
 
 pytestmark = pytest.mark.ui
@@ -204,8 +205,8 @@ UNCHANGED_CSS_WRITES = """() => {
 def test_bokeh_skips_unchanged_stylesheet_writes(page, page_log, ui_served):
     """The browser fix of app/browser.py is live: rewriting a stylesheet with its own text touches no DOM."""
     open_app(page, ui_served)
-    page.wait_for_function("() => Bokeh.require('core/dom').InlineStyleSheet.prototype"
-                           ".__imc_unchanged_css_skipped === true", timeout=10_000)
+    page.wait_for_function(f"() => Bokeh.require('core/dom').InlineStyleSheet.prototype.{PATCH_MARKER} === true",
+                           timeout=10_000)
     same, changed, css = page.evaluate(UNCHANGED_CSS_WRITES)
     assert (same, changed, css) == (0, 1, ":host { left: 2px; }")
     assert page_log.errors == []
