@@ -1,4 +1,7 @@
-"""Browser-side performance fixes for BokehJS, installed into each served document.
+"""Browser-side fixes for BokehJS and Panel, installed into each served document.
+
+Unchanged stylesheets
+---------------------
 
 BokehJS (3.x) rewrites the text of every renderer's position ``<style>`` element at every paint,
 even when it is unchanged (``InlineStyleSheet._update``). Each rewrite invalidates the page's styles,
@@ -7,6 +10,14 @@ properties at every paint) forces a full style recalculation: about 95 of them p
 dashboard, 40-60 ms of the browser's main thread. Skipping writes that change nothing leaves the
 result identical and the work per change about a third smaller (measured with Chromium's
 Performance metrics: 183 -> 128 ms main-thread time per change, 82 -> 24 style recalculations).
+
+One history entry for the dashboard
+-----------------------------------
+Panel's location sync writes the shareable URL with ``history.pushState`` at every change: a λ drag
+left one history entry per server update (about 180 for a 3 s drag), and since Panel does not
+listen to ``popstate``, Back only changed the address bar, not the dashboard. Changes of the query
+string on the same page now replace the current entry: the address bar always holds the state's
+link, and Back leaves the dashboard.
 """
 
 from __future__ import annotations
@@ -36,6 +47,30 @@ try {{
 """
 
 
+#: Marker set on ``window.history`` once its ``pushState`` replaces same-page query changes.
+HISTORY_MARKER = "__imc_query_replaces_entry"
+
+REPLACE_QUERY_CHANGES_JS = f"""
+const history = window.history;
+if (!history.{HISTORY_MARKER}) {{
+  const push = history.pushState.bind(history);
+  const replace = history.replaceState.bind(history);
+  history.pushState = function (state, title, url) {{
+    try {{
+      const next = new URL(url, window.location.href);
+      if (next.origin === window.location.origin && next.pathname === window.location.pathname) {{
+        return replace(state, title, url);
+      }}
+    }} catch (err) {{
+      // Not a URL this page can parse: the browser's own behaviour.
+    }}
+    return push(state, title, url);
+  }};
+  history.{HISTORY_MARKER} = true;
+}}
+"""
+
+
 def install_fixes(doc: Document) -> None:
     """Apply the browser-side fixes when ``doc`` is ready in the page."""
-    doc.js_on_event(DocumentReady, CustomJS(code=SKIP_UNCHANGED_CSS_JS))
+    doc.js_on_event(DocumentReady, CustomJS(code=SKIP_UNCHANGED_CSS_JS + REPLACE_QUERY_CHANGES_JS))

@@ -24,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from machine import summary_line  # noqa: E402
 from playwright.sync_api import sync_playwright  # noqa: E402
 
 from app.serving import serve  # noqa: E402
@@ -134,6 +135,7 @@ def main() -> int:
     parser.add_argument("--drag-seconds", type=float, default=3.0)
     args = parser.parse_args()
     r = run(args.steps, args.drag_seconds)
+    print(summary_line())
     print(f"λ change -> re-rendered plot (Chromium): median {r['step_median_ms']:.0f} ms, "
           f"p95 {r['step_p95_ms']:.0f} ms, max {r['step_max_ms']:.0f} ms  (target p95 <= 100 ms: "
           f"{'met' if r['step_p95_ms'] <= 100 else 'NOT met'})")

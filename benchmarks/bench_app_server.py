@@ -21,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
 from bokeh.document import Document  # noqa: E402
+from machine import summary_line  # noqa: E402
 from panel.io.state import set_curdoc  # noqa: E402
 
 import imccore as ic  # noqa: E402
@@ -69,6 +70,7 @@ def main() -> int:
     args = parser.parse_args()
     bench(5)  # warm-up (imports, first renders)
     r = bench(args.repeats)
+    print(summary_line())
     print(f"dashboard λ change -> updated document: median {r['app_median_ms']:.1f} ms, p95 {r['app_p95_ms']:.1f} ms")
     print(f"bare imccore tune+analyze (n_points={engine.N_POINTS}): median {r['core_median_ms']:.1f} ms, "
           f"p95 {r['core_p95_ms']:.1f} ms")

@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import sys
 import time
@@ -38,6 +37,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from machine import describe, summary_line  # noqa: E402
 from reference_sim import reference_feedback, reference_imc  # noqa: E402
 
 import imccore as ic  # noqa: E402
@@ -132,12 +132,13 @@ def main() -> int:
     t_ours, min_ours = timing_ms(ours, args.runs)
     t_base, min_base = timing_ms(lambda: baseline(horizons), max(10, args.runs // 10))
     figures = {
-        "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, Python {platform.python_version()}",
+        "machine": describe(),
         "imccore_median_ms": t_ours, "python_control_median_ms": t_base, "speedup": t_base / t_ours,
         "imccore_min_ms": min_ours, "python_control_min_ms": min_base,
         "imccore_max_error": err_ours, "python_control_max_error": err_base,
         "points": {kind: int(result.feedback[kind].t.size) for kind in KINDS},
     }
+    print(summary_line())
     print(f"dashboard update, FOPDT K=1 tau=10 theta=2, {RULE} lambda={LAM}")
     print(f"  imccore          median {t_ours:8.3f} ms (min {min_ours:.3f})   max |y - ref| {err_ours:.2e}")
     print(f"  python-control   median {t_base:8.3f} ms (min {min_base:.3f})   max |y - ref| {err_base:.2e}"

@@ -18,7 +18,7 @@ import pytest
 
 import imccore as ic
 from app import engine
-from app.browser import PATCH_MARKER
+from app.browser import HISTORY_MARKER, PATCH_MARKER
 from imccore.paper import EXAMPLES
 
 pytestmark = pytest.mark.ui
@@ -230,4 +230,26 @@ def test_auto_ranges_are_not_echoed_to_the_server(page, page_log, ui_served):
     attrs = {e.get("attr") for c in changes for e in c["events"]}
     assert "value" in attrs
     assert not attrs & {"start", "end"}, f"range echoes sent: {changes}"
+    assert page_log.errors == []
+
+
+def test_lambda_changes_replace_the_history_entry(page, page_log, ui_served):
+    """The URL follows every λ change in one history entry: Back leaves the dashboard (app/browser.py)."""
+    page.goto("about:blank")
+    dash = open_app(page, ui_served)
+    page.wait_for_function(f"() => window.history.{HISTORY_MARKER} === true", timeout=10_000)
+    href = lambda: page.evaluate("() => window.location.href")  # noqa: E731
+    wait_until(lambda: "lam=" in href(), what="the initial URL write")
+    entries = page.evaluate("() => window.history.length")
+    slider = dash.controls["lam"].widget._slider
+    slider_id = next(iter(slider._models.values()))[0].id
+    url_lam = lambda: float(parse_qs(urlparse(href()).query).get("lam", ["nan"])[0])  # noqa: E731
+    lam0 = dash.snapshot.tuning.lam
+    for factor in (1.2, 1.4, 1.6, 1.8, 2.0):
+        lam = round(lam0 * factor, 3)
+        page.evaluate("([id, v]) => { Bokeh.documents[0].get_model_by_id(id).value = v; }", [slider_id, lam])
+        wait_until(lambda lam=lam: abs(url_lam() - lam) < 1e-9, what=f"the URL to show λ = {lam}")
+    assert page.evaluate("() => window.history.length") == entries
+    page.go_back()
+    wait_until(lambda: page.url == "about:blank", what="Back to leave the dashboard")
     assert page_log.errors == []
