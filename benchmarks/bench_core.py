@@ -131,14 +131,15 @@ def main() -> int:
         ours()
     t_ours, min_ours = timing_ms(ours, args.runs)
     t_base, min_base = timing_ms(lambda: baseline(horizons), max(10, args.runs // 10))
+    machine = describe()
     figures = {
-        "machine": describe(),
+        "machine": machine,
         "imccore_median_ms": t_ours, "python_control_median_ms": t_base, "speedup": t_base / t_ours,
         "imccore_min_ms": min_ours, "python_control_min_ms": min_base,
         "imccore_max_error": err_ours, "python_control_max_error": err_base,
         "points": {kind: int(result.feedback[kind].t.size) for kind in KINDS},
     }
-    print(summary_line())
+    print(summary_line(machine))
     print(f"dashboard update, FOPDT K=1 tau=10 theta=2, {RULE} lambda={LAM}")
     print(f"  imccore          median {t_ours:8.3f} ms (min {min_ours:.3f})   max |y - ref| {err_ours:.2e}")
     print(f"  python-control   median {t_base:8.3f} ms (min {min_base:.3f})   max |y - ref| {err_base:.2e}"

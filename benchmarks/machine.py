@@ -47,9 +47,9 @@ def describe() -> dict[str, object]:
             "numpy": np.__version__, **speed_probes()}
 
 
-def summary_line() -> str:
-    """One line for a benchmark's output."""
-    d = describe()
+def summary_line(d: dict[str, object] | None = None) -> str:
+    """One line for a benchmark's output, from ``d`` (a :func:`describe` result) or a new probe."""
+    d = describe() if d is None else d
     return (f"machine: {d['cpu']}, {d['cpus']} CPUs, Python {d['python']}; speed probes: "
             f"sum(range(1000)) {d['python_sum_range_1000_us']:.1f} µs, small numpy call "
             f"{d['numpy_small_call_us']:.2f} µs")

@@ -65,6 +65,18 @@ def browser_y(page: Any, name: str = "setpoint-pid") -> np.ndarray:
     return np.asarray(page.evaluate(READ_Y, name), dtype=float)
 
 
+def page_href(page: Any) -> str:
+    """The page's address as the page sees it (``page.url`` misses ``history`` changes)."""
+    return page.evaluate("() => window.location.href")
+
+
+def set_lam_in_browser(page: Any, dash: Any, value: float) -> None:
+    """Change the λ slider's BokehJS model in the page, as a drag does."""
+    slider = dash.controls["lam"].widget._slider
+    slider_id = next(iter(slider._models.values()))[0].id
+    page.evaluate("([id, v]) => { Bokeh.documents[0].get_model_by_id(id).value = v; }", [slider_id, value])
+
+
 def wait_until(predicate: Any, timeout: float = 20.0, what: str = "condition") -> None:
     deadline = time.monotonic() + timeout
     while not predicate():
@@ -146,9 +158,8 @@ def test_shared_link_restores_the_state(page, page_log, ui_served, browser):
     entry.fill("2.25")
     entry.press("Enter")
     wait_until(lambda: dash.state.lam == 2.25, what="λ typed")
-    href = lambda: page.evaluate("() => window.location.href")  # noqa: E731 (page.url misses pushState)
-    wait_until(lambda: parse_qs(urlparse(href()).query).get("lam") == ["2.25"], what="the URL to follow")
-    shared = href()
+    wait_until(lambda: parse_qs(urlparse(page_href(page)).query).get("lam") == ["2.25"], what="the URL to follow")
+    shared = page_href(page)
     assert set(parse_qs(urlparse(shared).query)) >= {"model", "K", "tau", "tau2", "theta", "rule", "lam", "form"}
     other = browser.new_context(viewport={"width": 1280, "height": 720}).new_page()
     try:
@@ -220,10 +231,7 @@ def test_auto_ranges_are_not_echoed_to_the_server(page, page_log, ui_served):
     cdp.send("Network.enable")
     cdp.on("Network.webSocketFrameSent", lambda e: sent.append(e["response"]["payloadData"]))
     y0 = browser_y(page)
-    slider = dash.controls["lam"].widget._slider
-    slider_id = next(iter(slider._models.values()))[0].id
-    page.evaluate("([id, v]) => { Bokeh.documents[0].get_model_by_id(id).value = v; }",
-                  [slider_id, round(dash.state.lam * 1.5, 3)])
+    set_lam_in_browser(page, dash, round(dash.state.lam * 1.5, 3))
     wait_until(lambda: not np.array_equal(browser_y(page), y0), what="the re-rendered plot")
     time.sleep(1.0)
     changes = [json.loads(f) for f in sent if f.startswith('{"events"')]
@@ -238,16 +246,13 @@ def test_lambda_changes_replace_the_history_entry(page, page_log, ui_served):
     page.goto("about:blank")
     dash = open_app(page, ui_served)
     page.wait_for_function(f"() => window.history.{HISTORY_MARKER} === true", timeout=10_000)
-    href = lambda: page.evaluate("() => window.location.href")  # noqa: E731
-    wait_until(lambda: "lam=" in href(), what="the initial URL write")
+    wait_until(lambda: "lam=" in page_href(page), what="the initial URL write")
     entries = page.evaluate("() => window.history.length")
-    slider = dash.controls["lam"].widget._slider
-    slider_id = next(iter(slider._models.values()))[0].id
-    url_lam = lambda: float(parse_qs(urlparse(href()).query).get("lam", ["nan"])[0])  # noqa: E731
+    url_lam = lambda: float(parse_qs(urlparse(page_href(page)).query).get("lam", ["nan"])[0])  # noqa: E731
     lam0 = dash.snapshot.tuning.lam
     for factor in (1.2, 1.4, 1.6, 1.8, 2.0):
         lam = round(lam0 * factor, 3)
-        page.evaluate("([id, v]) => { Bokeh.documents[0].get_model_by_id(id).value = v; }", [slider_id, lam])
+        set_lam_in_browser(page, dash, lam)
         wait_until(lambda lam=lam: abs(url_lam() - lam) < 1e-9, what=f"the URL to show λ = {lam}")
     assert page.evaluate("() => window.history.length") == entries
     page.go_back()
