@@ -11,6 +11,16 @@ dashboard, 40-60 ms of the browser's main thread. Skipping writes that change no
 result identical and the work per change about a third smaller (measured with Chromium's
 Performance metrics: 183 -> 128 ms main-thread time per change, 82 -> 24 style recalculations).
 
+Legends rebuilt at every data change
+------------------------------------
+A BokehJS legend rebuilds its items (DOM elements and one new canvas per item) whenever any model
+reachable from its items changes, and that includes the data sources of the renderers it labels:
+every λ change rebuilt the sixteen items of the dashboard's five legends. The rebuild now runs only
+when what the items show changed (their labels, visibility or renderers) or the legend was
+re-rendered; the glyphs beside the labels are repainted at every paint as before. Applying a λ
+change's patch in the page took 21.8 -> 10.6 ms (median), and the re-rendered plot came 104 -> 79 ms
+(median) and 137 -> 105 ms (p95) after the change, on the slower development machine.
+
 One history entry for the dashboard
 -----------------------------------
 Panel's location sync writes the shareable URL with ``history.pushState`` at every change: a λ drag
@@ -47,6 +57,36 @@ try {{
 """
 
 
+#: Marker set on the patched ``LegendView`` prototype.
+LEGEND_MARKER = "__imc_legend_items_kept"
+
+KEEP_UNCHANGED_LEGEND_ITEMS_JS = f"""
+try {{
+  const proto = Bokeh.require("models/annotations/legend").LegendView.prototype;
+  if (!proto.{LEGEND_MARKER}) {{
+    const render_items = proto._render_items;
+    const shown = (view) => JSON.stringify(view.model.items.map((item) => [
+      item.id, item.visible, item.get_labels_list_from_label_prop(), item.renderers.map((r) => r.id)]));
+    proto._render_items = function () {{
+      const now = shown(this);
+      const entries = this.entries;
+      if (now === this.__imc_shown && entries != null && entries.length > 0 &&
+          entries.every((entry) => entry.el.parentNode === this.grid_el)) {{
+        for (const entry of entries) {{
+          this._toggle_inactive(entry);  // a renderer hidden or shown from elsewhere
+        }}
+        return;
+      }}
+      render_items.call(this);
+      this.__imc_shown = now;
+    }};
+    proto.{LEGEND_MARKER} = true;
+  }}
+}} catch (err) {{
+  // A BokehJS without this structure: it keeps its own behaviour.
+}}
+"""
+
 #: Marker set on ``window.history`` once its ``pushState`` replaces same-page query changes.
 HISTORY_MARKER = "__imc_query_replaces_entry"
 
@@ -73,4 +113,5 @@ if (!history.{HISTORY_MARKER}) {{
 
 def install_fixes(doc: Document) -> None:
     """Apply the browser-side fixes when ``doc`` is ready in the page."""
-    doc.js_on_event(DocumentReady, CustomJS(code=SKIP_UNCHANGED_CSS_JS + REPLACE_QUERY_CHANGES_JS))
+    code = SKIP_UNCHANGED_CSS_JS + KEEP_UNCHANGED_LEGEND_ITEMS_JS + REPLACE_QUERY_CHANGES_JS
+    doc.js_on_event(DocumentReady, CustomJS(code=code))

@@ -18,7 +18,7 @@ import pytest
 
 import imccore as ic
 from app import engine
-from app.browser import HISTORY_MARKER, PATCH_MARKER
+from app.browser import HISTORY_MARKER, LEGEND_MARKER, PATCH_MARKER
 from imccore.paper import EXAMPLES
 
 pytestmark = pytest.mark.ui
@@ -257,4 +257,35 @@ def test_lambda_changes_replace_the_history_entry(page, page_log, ui_served):
     assert page.evaluate("() => window.history.length") == entries
     page.go_back()
     wait_until(lambda: page.url == "about:blank", what="Back to leave the dashboard")
+    assert page_log.errors == []
+
+
+LEGEND_ENTRIES = """([id, keep]) => {
+  const view = Bokeh.index.find_one(Bokeh.documents[0].get_model_by_id(id));
+  if (keep) {
+    window.__imc_first_entry = view.entries[0].el;
+  }
+  return [view.entries.map((e) => e.label_el.textContent), view.entries[0].el === window.__imc_first_entry];
+}"""
+
+
+def test_legends_keep_their_items_across_data_changes(page, page_log, ui_served):
+    """A λ change repaints the legend without rebuilding its items; a changed label still shows (app/browser.py)."""
+    dash = open_app(page, ui_served)
+    page.wait_for_function(
+        f"() => Bokeh.require('models/annotations/legend').LegendView.prototype.{LEGEND_MARKER} === true",
+        timeout=10_000)
+    legend_id = dash.plots.setpoint.legend.id
+    lam0 = dash.state.lam
+    for factor in (1.25, 1.5):  # the first change after the patch still rebuilds (nothing known)
+        labels, _ = page.evaluate(LEGEND_ENTRIES, [legend_id, True])
+        y0 = browser_y(page)
+        set_lam_in_browser(page, dash, round(lam0 * factor, 3))
+        wait_until(lambda y0=y0: not np.array_equal(browser_y(page), y0), what="the re-rendered plot")
+    assert labels[:2] == ["IMC-PID loop", "ideal IMC (exact dead time)"]
+    assert page.evaluate(LEGEND_ENTRIES, [legend_id, False]) == [labels, True]
+    page.evaluate("(id) => { Bokeh.documents[0].get_model_by_id(id).items[0].label = {value: 'renamed'}; }",
+                  legend_id)
+    wait_until(lambda: page.evaluate(LEGEND_ENTRIES, [legend_id, False])[0][0] == "renamed",
+               what="the renamed legend item")
     assert page_log.errors == []
