@@ -11,5 +11,7 @@ if getattr(sys.modules.get("app"), "__path__", None) is None:
     sys.modules.pop("app", None)
 
 from app.dashboard import create_dashboard  # noqa: E402
+from app.transport import install as install_transport  # noqa: E402
 
+install_transport()  # process-wide and idempotent: the first session's run applies it
 create_dashboard().servable(title="IMC-PID tuning")

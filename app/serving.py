@@ -81,7 +81,9 @@ class ServedApp:
 def serve(port: int | None = None, factory: Callable[..., Any] | None = None, **dashboard_kw: Any) -> ServedApp:
     """Start the dashboard on ``127.0.0.1:port`` in a background thread and wait until it answers."""
     from .dashboard import create_dashboard
+    from .transport import install as install_transport
 
+    install_transport()
     served = ServedApp(port or free_port())
     lock = threading.Lock()
 

@@ -1,36 +1,15 @@
 """Per-process setup for `panel serve --setup` (passed by deploy/entrypoint.sh).
 
-TCP_NODELAY on the server side of every Bokeh websocket.  Bokeh writes each
-protocol message as several websocket frames (header, metadata, content,
-buffers); without TCP_NODELAY, Nagle's algorithm holds the second frame until
-the client's delayed ACK (~40 ms on Linux), so every update a user sees
-arrives >= 40 ms late.  Tornado documents set_nodelay(True) for exactly this.
-Measured on loopback: idle round trip 44 ms -> 2 ms.  IMC_TCP_NODELAY=0 turns
-it off.
+The websocket transport (TCP_NODELAY, one socket write per Bokeh message) is
+`app.transport.install()`, which the app script also calls; it is applied here
+too so that it is in place before the first connection.  The rest of this file
+is memory: when garbage collection runs and how freed memory goes back to the OS.
 """
-import contextlib
 import os
 
+from app.transport import install as install_transport
 
-def _enable_websocket_nodelay() -> None:
-    from bokeh.server.views.ws import WSHandler
-
-    if getattr(WSHandler.open, "_imc_nodelay", False):
-        return
-    original_open = WSHandler.open
-
-    def open(self, *args, **kwargs):
-        with contextlib.suppress(Exception):  # never refuse a connection over a socket option
-            self.set_nodelay(True)
-        return original_open(self, *args, **kwargs)
-
-    open._imc_nodelay = True
-    open.__wrapped__ = original_open
-    WSHandler.open = open
-
-
-if os.environ.get("IMC_TCP_NODELAY", "1") != "0":
-    _enable_websocket_nodelay()
+install_transport()
 
 
 def _enable_memory_trim(period_s: float, quiet_s: float, max_defer_s: float) -> None:
