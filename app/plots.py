@@ -29,7 +29,6 @@ from .engine import Overlay, Snapshot, Sweep
 TOOLS = "pan,wheel_zoom,box_zoom,reset,save"
 #: Loop responses beyond this magnitude are left out of the Nyquist plot (they would only flatten it).
 NYQUIST_CLIP = 50.0
-MS_CIRCLE_POINTS = 121
 #: The Bode and Nyquist views end this factor above the highest crossover / |S| peak frequency.
 VIEW_FACTOR = 5.0
 MAX_OVERLAYS = len(theme.COMPARE_COLORS)
@@ -191,7 +190,8 @@ class NyquistPlot:
 
     def __init__(self) -> None:
         self.source = ColumnDataSource(_empty("re", "im", "w"), name="nyquist")
-        self.circle = ColumnDataSource(_empty("x", "y"), name="ms-circle")
+        # The Ms circle is one ellipse glyph in data units (centre, diameter): three numbers per change, not a polygon.
+        self.circle = ColumnDataSource(_empty("x", "y", "d"), name="ms-circle")
         self.label = ColumnDataSource(_empty("x", "y", "text"), name="ms-label")
         self.fig = _figure("Nyquist diagram of L(jω)", "Re L", "Im L", height=int(theme.PLOT_HEIGHT * 1.75),
                            x_range=Range1d(-2.6, 1.2), y_range=Range1d(-2.2, 1.2), match_aspect=True)
@@ -201,7 +201,8 @@ class NyquistPlot:
         self.fig.line("re", transform("im", mirror), source=self.source, line_color=theme.PID_COLOR, line_alpha=0.35,
                       line_dash="dashed")
         curve = self.fig.line("re", "im", source=self.source, line_color=theme.PID_COLOR, line_width=2)
-        ms = self.fig.line("x", "y", source=self.circle, line_color=theme.IMC_COLOR, line_width=1.6, line_dash="dashed")
+        ms = self.fig.ellipse("x", "y", width="d", height="d", source=self.circle, fill_color=None,
+                              line_color=theme.IMC_COLOR, line_width=1.6, line_dash="dashed")
         crit = self.fig.scatter([-1.0], [0.0], marker="x", size=12, line_width=3, color=theme.OKABE_ITO["black"])
         self.fig.text("x", "y", text="text", source=self.label, text_color=theme.IMC_COLOR, text_font_size="9pt")
         _legend(self.fig, [("L(jω), ω > 0", curve), ("Ms circle", ms), ("−1", crit)]).location = "bottom_left"
@@ -215,12 +216,11 @@ class NyquistPlot:
         self.source.data = wire(re=re, im=im, w=fr.omega)
         ms = _finite(mg.ms)
         if ms is not None and ms > 0:
-            phi = np.linspace(0.0, 2 * np.pi, MS_CIRCLE_POINTS)
             r = 1.0 / ms
-            self.circle.data = wire(x=-1.0 + r * np.cos(phi), y=r * np.sin(phi))
+            self.circle.data = {"x": [-1.0], "y": [0.0], "d": [2.0 * r]}
             self.label.data = {"x": [-1.0 + r * 0.75], "y": [r * 0.75], "text": [f"Ms = {ms:.3g}"]}
         else:
-            self.circle.data = _empty("x", "y")
+            self.circle.data = _empty("x", "y", "d")
             self.label.data = _empty("x", "y", "text")
 
 

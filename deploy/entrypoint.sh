@@ -31,7 +31,9 @@
 #   PANEL_COOKIE_SECRET, PANEL_OAUTH_ENCRYPTION, PANEL_OAUTH_REDIRECT_URI
 #                               optional authentication, read by Panel itself (see README)
 #   IMC_SETUP                   per-process `panel serve --setup` script [server_setup.py beside
-#                               this script: TCP_NODELAY on websockets]; IMC_TCP_NODELAY=0 disables
+#                               this script: websocket transport (app/transport.py) and memory]
+#   IMC_TCP_NODELAY, IMC_COALESCE_WRITES
+#                               TCP_NODELAY on websockets, one socket write per Bokeh message [1; 0 = off]
 #   IMC_MEMORY_TRIM_S           after sessions are discarded: gc + malloc_trim at most every N s
 #                               [10; 0 = off] (server_setup.py), run once no browser message came
 #                               for IMC_MEMORY_TRIM_QUIET_S [3] or after IMC_MEMORY_TRIM_MAX_DEFER_S [300]

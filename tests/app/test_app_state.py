@@ -49,7 +49,9 @@ def assert_plots_match(d: Dashboard, expected: ic.Analysis) -> None:
         np.testing.assert_allclose(imc.data["y"], expected.imc[kind].y)
     np.testing.assert_allclose(src["bode"].data["db"], expected.frequency.magnitude_db)
     np.testing.assert_allclose(src["bode"].data["phase"], expected.frequency.phase_deg)
-    assert src["ms-circle"].data["x"].min() == pytest.approx(-1 - 1 / expected.margins.ms)
+    circle = src["ms-circle"].data  # centre -1, radius 1/Ms
+    assert (circle["x"], circle["y"]) == ([-1.0], [0.0])
+    assert circle["d"][0] == pytest.approx(2 / expected.margins.ms)
 
 
 # --- state -------------------------------------------------------------------------------------------
