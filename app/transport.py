@@ -73,7 +73,7 @@ def coalesced(dispatch: Any) -> Any:
 
     def dispatch_coalesced(conn: Any, events: Any = None, msg: Any = None) -> Any:
         stream = getattr(getattr(conn._socket, "ws_connection", None), "stream", None)
-        if stream is None or "write" in vars(stream):  # not a Tornado stream, or already collecting
+        if stream is None or "write" in getattr(stream, "__dict__", {}):  # no Tornado stream, or collecting
             return dispatch(conn, events, msg)
         chunks: list[bytes] = []
         written: Future[None] = Future()
@@ -87,6 +87,8 @@ def coalesced(dispatch: Any) -> Any:
             futures = dispatch(conn, events, msg)
         finally:
             del stream.write
+        if not chunks:  # a closing connection: nothing was written, nobody waits
+            return futures
         try:
             chain_future(stream.write(b"".join(chunks)), written)
         except StreamClosedError as err:  # what Tornado's own write would have raised: the futures carry it

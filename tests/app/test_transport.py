@@ -87,6 +87,14 @@ def test_a_closed_stream_reaches_every_future_as_a_closed_websocket():
     assert all(isinstance(o, WebSocketClosedError) for o in outcomes)
 
 
+def test_a_closing_connection_gets_no_write():
+    stream = RecordingStream()
+    conn = connection(stream)
+    conn._socket.ws_connection.client_terminated = True
+    assert transport.coalesced(original_dispatch())(conn, msg=patch_message(1)) == []
+    assert stream.writes == []
+
+
 def test_install_wraps_once(monkeypatch):
     monkeypatch.setattr(panel_document, "dispatch_tornado", original_dispatch())
     transport.install()
