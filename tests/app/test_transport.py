@@ -91,7 +91,10 @@ def test_a_closing_connection_gets_no_write():
     stream = RecordingStream()
     conn = connection(stream)
     conn._socket.ws_connection.client_terminated = True
-    assert transport.coalesced(original_dispatch())(conn, msg=patch_message(1)) == []
+
+    async def run() -> list[object]:
+        return transport.coalesced(original_dispatch())(conn, msg=patch_message(1))
+    assert asyncio.run(run()) == []
     assert stream.writes == []
 
 
