@@ -17,9 +17,9 @@ A BokehJS legend rebuilds its items (DOM elements and one new canvas per item) w
 reachable from its items changes, and that includes the data sources of the renderers it labels:
 every λ change rebuilt the sixteen items of the dashboard's five legends. The rebuild now runs only
 when what the items show changed (their labels, visibility or renderers) or the legend was
-re-rendered; the glyphs beside the labels are repainted at every paint as before. Applying a λ
-change's patch in the page took 21.8 -> 10.6 ms (median), and the re-rendered plot came 104 -> 79 ms
-(median) and 137 -> 105 ms (p95) after the change, on the slower development machine.
+re-rendered; the glyphs beside the labels are repainted at every paint as before. On the slower
+development machine, applying a λ change's patch in the page took 21.8 -> 10.6 ms (median), and the
+browser benchmark's step went from median 105-112 / p95 144-159 ms to 87 / 129-132 ms.
 
 One history entry for the dashboard
 -----------------------------------
