@@ -36,56 +36,57 @@ from bokeh.document import Document
 from bokeh.events import DocumentReady
 from bokeh.models import CustomJS
 
-#: Marker set on the patched prototype, so that the patch is applied once per page.
-PATCH_MARKER = "__imc_unchanged_css_skipped"
 
-SKIP_UNCHANGED_CSS_JS = f"""
+def _patch_prototype_once(module: str, view: str, marker: str, body: str) -> str:
+    """JS that runs ``body`` once per page with ``proto`` bound to ``Bokeh.require(module)[view].prototype``.
+
+    ``marker`` is set on the prototype afterwards; a BokehJS without that module or class keeps its
+    own behaviour (the UI tests check each patch is live, which is the signal after an upgrade).
+    """
+    return f"""
 try {{
-  const proto = Bokeh.require("core/dom").InlineStyleSheet.prototype;
-  if (!proto.{PATCH_MARKER}) {{
-    const update = proto._update;
-    proto._update = function (css) {{
-      if (this.el.textContent !== css) {{
-        update.call(this, css);
-      }}
-    }};
-    proto.{PATCH_MARKER} = true;
+  const proto = Bokeh.require("{module}").{view}.prototype;
+  if (!proto.{marker}) {{
+{body}
+    proto.{marker} = true;
   }}
 }} catch (err) {{
   // A BokehJS without this structure: it keeps its own behaviour.
 }}
 """
 
+
+#: Marker set on the patched prototype, so that the patch is applied once per page.
+PATCH_MARKER = "__imc_unchanged_css_skipped"
+
+SKIP_UNCHANGED_CSS_JS = _patch_prototype_once("core/dom", "InlineStyleSheet", PATCH_MARKER, """
+    const update = proto._update;
+    proto._update = function (css) {
+      if (this.el.textContent !== css) {
+        update.call(this, css);
+      }
+    };""")
 
 #: Marker set on the patched ``LegendView`` prototype.
 LEGEND_MARKER = "__imc_legend_items_kept"
 
-KEEP_UNCHANGED_LEGEND_ITEMS_JS = f"""
-try {{
-  const proto = Bokeh.require("models/annotations/legend").LegendView.prototype;
-  if (!proto.{LEGEND_MARKER}) {{
+KEEP_UNCHANGED_LEGEND_ITEMS_JS = _patch_prototype_once("models/annotations/legend", "LegendView", LEGEND_MARKER, """
     const render_items = proto._render_items;
     const shown = (view) => JSON.stringify(view.model.items.map((item) => [
       item.id, item.visible, item.get_labels_list_from_label_prop(), item.renderers.map((r) => r.id)]));
-    proto._render_items = function () {{
+    proto._render_items = function () {
       const now = shown(this);
       const entries = this.entries;
       if (now === this.__imc_shown && entries != null && entries.length > 0 &&
-          entries.every((entry) => entry.el.parentNode === this.grid_el)) {{
-        for (const entry of entries) {{
+          entries.every((entry) => entry.el.parentNode === this.grid_el)) {
+        for (const entry of entries) {
           this._toggle_inactive(entry);  // a renderer hidden or shown from elsewhere
-        }}
+        }
         return;
-      }}
+      }
       render_items.call(this);
       this.__imc_shown = now;
-    }};
-    proto.{LEGEND_MARKER} = true;
-  }}
-}} catch (err) {{
-  // A BokehJS without this structure: it keeps its own behaviour.
-}}
-"""
+    };""")
 
 #: Marker set on ``window.history`` once its ``pushState`` replaces same-page query changes.
 HISTORY_MARKER = "__imc_query_replaces_entry"
