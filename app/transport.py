@@ -11,7 +11,7 @@ own ``send`` system call and TCP segment.
 * **One write per message**: the frames Panel's dispatch produces are collected and handed to the
   socket as one write (the bytes on the wire are identical). On the slower development machine a
   system call costs about 0.2 ms; the λ change's patch left the server in one write instead of 47, and
-  the browser benchmark's step latency went from median 85 / p95 110-125 ms to 78-79 / 94-95 ms.
+  the browser benchmark's step went from median 87 / p95 129-132 ms to 70-80 / 85-126 ms (6 runs).
   ``IMC_COALESCE_WRITES=0`` turns it off.
 
 :func:`install` is idempotent and process-wide (it configures the libraries, not a session); the
