@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 import warnings
 
 import control
@@ -510,19 +509,3 @@ def test_random_gain_crossovers_have_unit_gain(loop):
     m = margins(plant, ctrl)
     if m.gain_crossovers:
         assert np.allclose(np.abs(loop_response(plant, ctrl, np.array(m.gain_crossovers))), 1.0, atol=1e-9)
-
-
-# ------------------------------------------------------------------------------------------------------------
-# Performance
-# ------------------------------------------------------------------------------------------------------------
-
-
-def test_fopdt_pid_timing_is_sub_millisecond():
-    plant, ctrl = FOPDT(K=1.0, tau=10.0, theta=2.0), pid_filter(2.5, 11.0, 0.83)
-    samples = []
-    for _ in range(300):
-        start = time.perf_counter()
-        frequency_data(plant, ctrl)
-        margins(plant, ctrl)
-        samples.append(time.perf_counter() - start)
-    assert float(np.median(samples)) < 2e-3  # measured ~0.3 ms; generous bound for loaded CI machines

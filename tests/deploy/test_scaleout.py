@@ -31,7 +31,9 @@ async def _open(url, n, **kw):
 def test_liveness_and_page_through_nginx(cluster2):
     code, body, headers = lt.http_get(cluster2.base() + "/liveness")
     assert code == 200 and json.loads(body) == {"/liveness": True}
-    code, body, headers = lt.http_get(cluster2.url)
+    # The page GET builds a session (seconds of CPU on a slow 2-core machine under CI load): the
+    # load test's page-load bound, not the 5 s default for cheap requests.
+    code, body, headers = lt.http_get(cluster2.url, timeout=60)
     assert code == 200 and b"bokeh" in body.lower()
     assert "imc_affinity=" in headers.get("Set-Cookie", "")
     assert headers.get("X-Content-Type-Options") == "nosniff"
