@@ -66,13 +66,9 @@ def check_range(
     Returns the value as a float. The error message states the whole allowed range.
     """
     number = check_real(name, value)
-    allowed = _range_text(low, high, low_open, nonzero)
-    if low is not None and (number < low or (low_open and number == low)):
-        raise ParameterError(name, value, allowed)
-    if high is not None and number > high:
-        raise ParameterError(name, value, allowed)
-    if nonzero and number == 0.0:
-        raise ParameterError(name, value, allowed)
+    if ((low is not None and (number < low or (low_open and number == low)))
+            or (high is not None and number > high) or (nonzero and number == 0.0)):
+        raise ParameterError(name, value, _range_text(low, high, low_open, nonzero))
     return number
 
 

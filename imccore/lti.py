@@ -18,7 +18,11 @@ def as_poly(p: ArrayLike) -> FloatArray:
     """Coefficients as a 1-D float array with leading zeros removed (never empty)."""
     if isinstance(p, np.ndarray) and p.dtype == np.float64 and p.ndim == 1 and p.size and p[0] != 0.0:
         return p  # already trimmed: the common case, without a copy
-    arr = np.atleast_1d(np.asarray(p, dtype=float))
+    arr = np.asarray(p, dtype=float)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    elif arr.ndim == 1 and arr.size and arr[0] != 0.0:
+        return arr
     nonzero = np.flatnonzero(arr)
     if nonzero.size == 0:
         return np.zeros(1)

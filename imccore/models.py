@@ -8,6 +8,7 @@ response includes ``exp(-j w theta)``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
@@ -76,11 +77,13 @@ class ProcessModel:
         """Whether the model has a pole at ``s = 0``."""
         return False
 
-    @property
+    @cached_property
     def rational(self) -> Rational:
-        """The delay-free part ``K * prod(lead terms) / (s**i * prod(lag terms))``."""
+        """The delay-free part ``K * prod(lead terms) / (s**i * prod(lag terms))`` (read-only coefficients)."""
         num = poly_mul([self.gain], *(_lag_poly(t) for t in self.leads))
         den = poly_mul(*(_lag_poly(t) for t in self.lags), [1.0, 0.0] if self.integrating else [1.0])
+        num.setflags(write=False)  # computed once per (immutable) model and shared by its users
+        den.setflags(write=False)
         return Rational(num, den)
 
     def freq_response(self, omega: ArrayLike) -> NDArray[np.complex128]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 from .errors import ParameterError, check_choice, check_int, check_range
@@ -112,7 +113,7 @@ class Tuning:
     warnings : tuple of str
         For example, lambda below the recommended minimum.
     imc : IMCDesign or None
-        The IMC design behind the rule, when there is one.
+        The IMC design behind the rule, when there is one (derived when first read).
     """
 
     rule: Rule
@@ -122,7 +123,18 @@ class Tuning:
     lam_min: float | None
     order: int | None = None
     warnings: tuple[str, ...] = ()
-    imc: IMCDesign | None = None
+
+    @cached_property
+    def imc(self) -> IMCDesign | None:
+        # Derived on demand: the derivation costs more than the rule's closed form, and a
+        # dashboard update does not show it.
+        if self.lam is None:
+            return None
+        if self.rule.key == "imc-maclaurin":
+            return design(self.model, self.lam, self.order, delay="exact", factorization="plain")
+        if self.rule.derivation is not None:
+            return design_for_row(self.rule, self.model, self.lam)
+        return None
 
     def as_dict(self) -> dict[str, Any]:
         """``{"rule", "structure", "kc", "ti", "td", "tf", "lam", "lam_min", ...}`` (``None`` where absent)."""
@@ -436,15 +448,11 @@ def tune(
     if lam is not None and lam_min is not None and lam < lam_min:
         warnings.append(f"{'λ' if r.parameter == _LAMBDA else 'τc'} = {lam:.4g} is below the recommended "
                         f"minimum {lam_min:.4g} ({r.guidance})")
-    imc = None
     if r.key == "imc-maclaurin" and lam is not None:
-        imc = design(model, lam, order, delay="exact", factorization="plain")
-        order = imc.order
+        order = design(model, lam, order, delay="exact", factorization="plain").order
     elif r.derivation is not None and lam is not None:
-        imc = design_for_row(r, model, lam)
         order = r.derivation.order
-    return Tuning(rule=r, model=model, pid=pid, lam=lam, lam_min=lam_min, order=order,
-                  warnings=tuple(warnings), imc=imc)
+    return Tuning(rule=r, model=model, pid=pid, lam=lam, lam_min=lam_min, order=order, warnings=tuple(warnings))
 
 
 def design_for_row(rule: Rule, model: ProcessModel, lam: float) -> IMCDesign:

@@ -1484,7 +1484,8 @@ def _check_model(name: str, model: Any) -> ProcessModel:
 
 def _peak(x: FloatArray) -> float:
     """``max |x|`` without a temporary (NaN if any value is NaN)."""
-    return max(float(x.max()), -float(x.min())) if x.size else 0.0
+    # The ufuncs' own reductions: ndarray.max() adds a Python-level wrapper per call.
+    return max(float(np.maximum.reduce(x, axis=None)), -float(np.minimum.reduce(x, axis=None))) if x.size else 0.0
 
 
 def _cut(y: FloatArray, u: FloatArray, scale_y: float, scale_u: float) -> int:
