@@ -10,7 +10,8 @@ does less work than imccore, which also returns u), ``frequency_response`` on 50
 ``stability_margins``, the same metrics.
 
 Both are compared with the fine-step reference simulation of the tests (RK4, exact delay).
-Prints medians (and minima) and the ratio, measured in the same run. BLAS runs single-threaded
+Prints medians (and minima) and the ratio, measured in the same run with the two interleaved (one
+baseline call per ten imccore calls), so that load from other jobs slows both alike. BLAS runs single-threaded
 (``OPENBLAS_NUM_THREADS=OMP_NUM_THREADS=1`` unless already set, before numpy is imported), as in
 the server deployment: threaded BLAS on these small products only adds stalls when another
 process holds a core.
@@ -103,14 +104,22 @@ def max_error(t: np.ndarray, y: np.ndarray, ref: tuple[np.ndarray, np.ndarray]) 
     return float(np.max(np.abs(y - np.interp(t, *ref))))
 
 
-def timing_ms(fn, runs: int) -> tuple[float, float]:
-    """Median and minimum wall time of ``fn`` over ``runs`` calls (ms)."""
-    samples = []
-    for _ in range(runs):
+def interleaved_timing(ours_fn, base_fn, runs: int, per_base: int = 10) -> tuple[list[float], list[float]]:
+    """Wall times (ms) of ``runs`` calls of ``ours_fn`` and ``runs // per_base`` of ``base_fn``, interleaved.
+
+    One baseline call after every ``per_base`` calls of ours: a burst of load on a shared machine
+    then slows both alike, so their ratio stays meaningful.
+    """
+    ours, base = [], []
+    for i in range(runs):
         start = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(samples), 1e3 * min(samples)
+        ours_fn()
+        ours.append(1e3 * (time.perf_counter() - start))
+        if i % per_base == per_base - 1:
+            start = time.perf_counter()
+            base_fn()
+            base.append(1e3 * (time.perf_counter() - start))
+    return ours, base
 
 
 def main() -> int:
@@ -129,8 +138,9 @@ def main() -> int:
 
     for _ in range(20):  # warm caches before timing
         ours()
-    t_ours, min_ours = timing_ms(ours, args.runs)
-    t_base, min_base = timing_ms(lambda: baseline(horizons), max(10, args.runs // 10))
+    ours_ms, base_ms = interleaved_timing(ours, lambda: baseline(horizons), max(args.runs, 100))
+    t_ours, min_ours = statistics.median(ours_ms), min(ours_ms)
+    t_base, min_base = statistics.median(base_ms), min(base_ms)
     machine = describe()
     figures = {
         "machine": machine,
