@@ -134,10 +134,21 @@ def test_table1_rows_from_a_symbolic_derivation(row):
 def test_general_design_reproduces_each_row(row):
     rule = next(r for r in RULES.values() if r.table1_row == row)
     model = make(row, 1.3, 4.0, 0.9)
-    d = design_for_row(rule, model, 1.2)
-    pid = tune(model, rule.key, lam=1.2).pid
+    tuning = tune(model, rule.key, lam=1.2)
+    pid = tuning.pid
     c_num, c_den = pid_poly(pid.kc, pid.ti, pid.td or 0.0, pid.tf or 0.0)
-    assert same_rational(d.controller.num, d.controller.den, c_num, c_den, rtol=1e-12)
+    for d in (design_for_row(rule, model, 1.2), tuning.imc):  # the tuning's own (derived when read)
+        assert d is not None and d.lam == 1.2 and d.order == tuning.order
+        assert same_rational(d.controller.num, d.controller.den, c_num, c_den, rtol=1e-12)
+
+
+def test_tuning_imc_is_the_design_behind_the_rule():
+    model = FOPDT(K=1.3, tau=4.0, theta=0.9)
+    assert tune(model, "amigo-pi").imc is None and tune(model, "simc-pi").imc is None
+    tuning = tune(model, "imc-maclaurin", lam=1.5)
+    assert tuning.imc is tuning.imc  # derived once
+    assert (tuning.imc.order, tuning.imc.delay) == (tuning.order, "exact")
+    assert tuning.imc.pid(tuning.pid.n) == tuning.pid
 
 
 def test_seed_row_f_kc_is_a_simplified_form_of_the_derivation():
