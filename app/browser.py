@@ -21,6 +21,18 @@ re-rendered; the glyphs beside the labels are repainted at every paint as before
 development machine, applying a λ change's patch in the page took 21.8 -> 10.6 ms (median), and the
 browser benchmark's step went from median 105-112 / p95 144-159 ms to 87 / 129-132 ms.
 
+Off-screen plots painted when they come into view
+-------------------------------------------------
+A λ change updates eight figures, and BokehJS repaints all of them at once, including those
+scrolled out of view (at 1280×720 most of the page is below the fold). A figure that has been
+painted and lies more than 200 px outside the viewport now keeps its data change pending and
+repaints when it scrolls into view (an ``IntersectionObserver`` per figure); printing paints every
+pending figure first. Layout-driven paints (a resize) are unchanged. On development machine C
+(Chromium 156), with the patch switched on and off at alternate λ changes of one page, the main
+thread's work per change (Chromium's Performance metrics) went from 141 to 114 ms and from 199 to
+170 ms in two runs. The latency to the setpoint plot is unchanged (it is painted first either way);
+during a fast drag the page re-renders every 108-122 ms instead of 126-159 ms.
+
 One history entry for the dashboard
 -----------------------------------
 Panel's location sync writes the shareable URL with ``history.pushState`` at every change: a λ drag
@@ -88,6 +100,63 @@ KEEP_UNCHANGED_LEGEND_ITEMS_JS = _patch_prototype_once("models/annotations/legen
       this.__imc_shown = now;
     };""")
 
+#: Marker set on the patched ``PlotView`` prototype.
+OFFSCREEN_MARKER = "__imc_offscreen_paint_deferred"
+#: How far outside the viewport a figure still counts as in view (it is painted ahead of scrolling).
+OFFSCREEN_MARGIN_PX = 200
+
+PAINT_WHEN_VISIBLE_JS = _patch_prototype_once("models/plots/plot_canvas", "PlotView", OFFSCREEN_MARKER, f"""
+    const {{paint, repaint}} = proto;
+    const pending = new Set();  // figures whose repaint waits for them to come into view
+    const paint_now = (view) => {{
+      pending.delete(view);
+      if (!view.is_destroyed) {{
+        repaint.call(view);
+      }}
+    }};
+    const watch = (view) => {{  // keeps view.__imc_offscreen up to date
+      if (view.__imc_observer === undefined && typeof IntersectionObserver !== "undefined") {{
+        view.__imc_observer = new IntersectionObserver((entries) => {{
+          view.__imc_offscreen = !entries[entries.length - 1].isIntersecting;
+          if (!view.__imc_offscreen && pending.has(view)) {{
+            paint_now(view);
+          }}
+        }}, {{rootMargin: "{OFFSCREEN_MARGIN_PX}px"}});
+        view.__imc_observer.observe(view.el);
+      }}
+    }};
+    proto.paint = function () {{  // every paint, the first one after layout included
+      paint.call(this);
+      watch(this);
+    }};
+    const {{Plot}} = Bokeh.require("models/plots/plot");
+    for (const doc of Bokeh.documents) {{  // the figures painted before this patch
+      for (const model of doc.all_models) {{
+        const view = model instanceof Plot ? Bokeh.index.find_one(model) : null;
+        if (view != null) {{
+          watch(view);
+        }}
+      }}
+    }}
+    proto.repaint = function () {{  // the repaint a change requests
+      if (this.__imc_offscreen === true) {{
+        pending.add(this);
+        return;
+      }}
+      repaint.call(this);
+    }};
+    const remove = proto.remove;
+    proto.remove = function () {{
+      this.__imc_observer?.disconnect();
+      pending.delete(this);
+      remove.call(this);
+    }};
+    window.addEventListener("beforeprint", () => {{
+      for (const view of [...pending]) {{
+        paint_now(view);
+      }}
+    }});""")
+
 #: Marker set on ``window.history`` once its ``pushState`` replaces same-page query changes.
 HISTORY_MARKER = "__imc_query_replaces_entry"
 
@@ -114,5 +183,5 @@ if (!history.{HISTORY_MARKER}) {{
 
 def install_fixes(doc: Document) -> None:
     """Apply the browser-side fixes when ``doc`` is ready in the page."""
-    code = SKIP_UNCHANGED_CSS_JS + KEEP_UNCHANGED_LEGEND_ITEMS_JS + REPLACE_QUERY_CHANGES_JS
+    code = SKIP_UNCHANGED_CSS_JS + KEEP_UNCHANGED_LEGEND_ITEMS_JS + PAINT_WHEN_VISIBLE_JS + REPLACE_QUERY_CHANGES_JS
     doc.js_on_event(DocumentReady, CustomJS(code=code))

@@ -18,7 +18,7 @@ import pytest
 
 import imccore as ic
 from app import engine
-from app.browser import HISTORY_MARKER, LEGEND_MARKER, PATCH_MARKER
+from app.browser import HISTORY_MARKER, LEGEND_MARKER, OFFSCREEN_MARKER, PATCH_MARKER
 from imccore.paper import EXAMPLES
 
 pytestmark = pytest.mark.ui
@@ -288,4 +288,49 @@ def test_legends_keep_their_items_across_data_changes(page, page_log, ui_served)
                   legend_id)
     wait_until(lambda: page.evaluate(LEGEND_ENTRIES, [legend_id, False])[0][0] == "renamed",
                what="the renamed legend item")
+    assert page_log.errors == []
+
+
+COUNT_PAINTS = """(ids) => {
+  for (const id of ids) {
+    const view = Bokeh.index.find_one(Bokeh.documents[0].get_model_by_id(id));
+    if (view.__imc_test_paints === undefined) {
+      const paint = view._actual_paint;
+      view._actual_paint = function () { this.__imc_test_paints += 1; return paint.call(this); };
+    }
+    view.__imc_test_paints = 0;
+  }
+}"""
+
+READ_GAIN = """() => {
+  const data = Bokeh.documents[0].get_model_by_name("bode").data;
+  return Array.from(data instanceof Map ? data.get("db") : data.db);
+}"""
+
+VIEW_STATE = """(id) => {
+  const view = Bokeh.index.find_one(Bokeh.documents[0].get_model_by_id(id));
+  const box = view.el.getBoundingClientRect();
+  return {paints: view.__imc_test_paints, below: box.top - window.innerHeight};
+}"""
+
+
+def test_offscreen_plots_repaint_when_scrolled_into_view(page, page_log, ui_served):
+    """A λ change repaints the plots in view; one below the fold repaints when it scrolls into view (app/browser.py)."""
+    dash = open_app(page, ui_served)
+    page.wait_for_function(
+        f"() => Bokeh.require('models/plots/plot_canvas').PlotView.prototype.{OFFSCREEN_MARKER} === true",
+        timeout=10_000)
+    shown, hidden = dash.plots.setpoint.y.id, dash.plots.bode.phase.id
+    page.evaluate("() => window.scrollTo(0, 0)")
+    assert page.evaluate(VIEW_STATE, hidden)["below"] > 200, "the Bode phase plot should start below the fold"
+    page.evaluate(COUNT_PAINTS, [shown, hidden])
+    y0, gain0 = browser_y(page), page.evaluate(READ_GAIN)
+    set_lam_in_browser(page, dash, round(dash.state.lam * 1.5, 3))
+    wait_until(lambda: not np.array_equal(browser_y(page), y0), what="the re-rendered setpoint plot")
+    wait_until(lambda: page.evaluate(VIEW_STATE, shown)["paints"] >= 1, what="the setpoint plot's repaint")
+    time.sleep(0.5)
+    assert page.evaluate(READ_GAIN) != gain0  # the off-screen plot has its new data ...
+    assert page.evaluate(VIEW_STATE, hidden)["paints"] == 0  # ... and has not painted it yet
+    page.evaluate("(id) => Bokeh.index.find_one(Bokeh.documents[0].get_model_by_id(id)).el.scrollIntoView()", hidden)
+    wait_until(lambda: page.evaluate(VIEW_STATE, hidden)["paints"] >= 1, what="the Bode phase plot's repaint in view")
     assert page_log.errors == []
