@@ -77,6 +77,11 @@ def set_lam_in_browser(page: Any, dash: Any, value: float) -> None:
     page.evaluate("([id, v]) => { Bokeh.documents[0].get_model_by_id(id).value = v; }", [slider_id, value])
 
 
+def wait_for_prototype_patch(page: Any, module: str, view: str, marker: str) -> None:
+    """Wait until an app/browser.py patch of ``Bokeh.require(module)[view].prototype`` is live in the page."""
+    page.wait_for_function(f"() => Bokeh.require('{module}').{view}.prototype.{marker} === true", timeout=10_000)
+
+
 def wait_until(predicate: Any, timeout: float = 20.0, what: str = "condition") -> None:
     deadline = time.monotonic() + timeout
     while not predicate():
@@ -216,8 +221,7 @@ UNCHANGED_CSS_WRITES = """() => {
 def test_bokeh_skips_unchanged_stylesheet_writes(page, page_log, ui_served):
     """The browser fix of app/browser.py is live: rewriting a stylesheet with its own text touches no DOM."""
     open_app(page, ui_served)
-    page.wait_for_function(f"() => Bokeh.require('core/dom').InlineStyleSheet.prototype.{PATCH_MARKER} === true",
-                           timeout=10_000)
+    wait_for_prototype_patch(page, "core/dom", "InlineStyleSheet", PATCH_MARKER)
     same, changed, css = page.evaluate(UNCHANGED_CSS_WRITES)
     assert (same, changed, css) == (0, 1, ":host { left: 2px; }")
     assert page_log.errors == []
@@ -272,9 +276,7 @@ LEGEND_ENTRIES = """([id, keep]) => {
 def test_legends_keep_their_items_across_data_changes(page, page_log, ui_served):
     """A λ change repaints the legend without rebuilding its items; a changed label still shows (app/browser.py)."""
     dash = open_app(page, ui_served)
-    page.wait_for_function(
-        f"() => Bokeh.require('models/annotations/legend').LegendView.prototype.{LEGEND_MARKER} === true",
-        timeout=10_000)
+    wait_for_prototype_patch(page, "models/annotations/legend", "LegendView", LEGEND_MARKER)
     legend_id = dash.plots.setpoint.legend.id
     lam0 = dash.state.lam
     for factor in (1.25, 1.5):  # the first change after the patch still rebuilds (nothing known)
@@ -317,9 +319,7 @@ VIEW_STATE = """(id) => {
 def test_offscreen_plots_repaint_when_scrolled_into_view(page, page_log, ui_served):
     """A λ change repaints the plots in view; one below the fold repaints when it scrolls into view (app/browser.py)."""
     dash = open_app(page, ui_served)
-    page.wait_for_function(
-        f"() => Bokeh.require('models/plots/plot_canvas').PlotView.prototype.{OFFSCREEN_MARKER} === true",
-        timeout=10_000)
+    wait_for_prototype_patch(page, "models/plots/plot_canvas", "PlotView", OFFSCREEN_MARKER)
     shown, hidden = dash.plots.setpoint.y.id, dash.plots.bode.phase.id
     page.evaluate("() => window.scrollTo(0, 0)")
     assert page.evaluate(VIEW_STATE, hidden)["below"] > 200, "the Bode phase plot should start below the fold"
