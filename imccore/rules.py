@@ -131,7 +131,7 @@ class Tuning:
         if self.lam is None:
             return None
         if self.rule.key == "imc-maclaurin":
-            return design(self.model, self.lam, self.order, delay="exact", factorization="plain")
+            return maclaurin_design(self.model, self.lam, self.order)
         if self.rule.derivation is not None:
             return design_for_row(self.rule, self.model, self.lam)
         return None
@@ -297,8 +297,13 @@ def _lambda_pi(m: ProcessModel, lam: float | None, order: int | None, n: float) 
     return PID(kc=tau / (k * (lam + th)), ti=tau, n=n)
 
 
+def maclaurin_design(model: ProcessModel, lam: float, order: int | None) -> IMCDesign:
+    """The design behind ``imc-maclaurin``: exact dead time, plain factorisation (Lee et al. 1998)."""
+    return design(model, lam, order, delay="exact", factorization="plain")
+
+
 def _maclaurin(m: ProcessModel, lam: float | None, order: int | None, n: float) -> PID:
-    return design(m, _need(lam), order, delay="exact", factorization="plain").pid(n)
+    return maclaurin_design(m, _need(lam), order).pid(n)
 
 
 def _theta_times(factor: float) -> Callable[[ProcessModel], float]:
@@ -449,7 +454,7 @@ def tune(
         warnings.append(f"{'λ' if r.parameter == _LAMBDA else 'τc'} = {lam:.4g} is below the recommended "
                         f"minimum {lam_min:.4g} ({r.guidance})")
     if r.key == "imc-maclaurin" and lam is not None:
-        order = design(model, lam, order, delay="exact", factorization="plain").order
+        order = maclaurin_design(model, lam, order).order
     elif r.derivation is not None and lam is not None:
         order = r.derivation.order
     return Tuning(rule=r, model=model, pid=pid, lam=lam, lam_min=lam_min, order=order, warnings=tuple(warnings))
