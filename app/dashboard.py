@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import sys
 import time
+import weakref
 from typing import Any
 
 import panel as pn
+from panel.io.state import set_curdoc
 
 import imccore as ic
 
@@ -63,6 +65,11 @@ class Dashboard(ViewRefresh, RuleControls, DataSection):
     template : bool, optional
         Page template with a sidebar (default outside notebooks) or a plain row (default in a
         Jupyter kernel, where a full-page template does not fit a cell).
+    progressive : bool, optional
+        Send the first screen first and the views below it once the browser has shown it (default:
+        in a server session with ``defer``). A client that never reports the page as shown (Panel's
+        ``onload``, BokehJS's ``document_ready`` event) gets only the first screen; ``False`` sends the
+        whole page in the first document.
 
     Attributes
     ----------
@@ -72,10 +79,12 @@ class Dashboard(ViewRefresh, RuleControls, DataSection):
         The last valid evaluation; the plots show it.
     errors : dict of str to str
         Messages currently shown beside controls (``"general"`` for the page-level alert).
+    page : app.layout.Page
+        The laid-out page (``page.complete`` once the views held back from the first document are in).
     """
 
     def __init__(self, state: DashboardState | None = None, sync_url: bool = True, defer: bool = True,
-                 template: bool | None = None) -> None:
+                 template: bool | None = None, progressive: bool | None = None) -> None:
         install_log_filter()
         self.document = pn.state.curdoc
         self.state = state if state is not None else DashboardState()
@@ -138,11 +147,16 @@ class Dashboard(ViewRefresh, RuleControls, DataSection):
         self.your_pid.param.watch(self._on_your_pid, "version")
         self.impl_settings.param.watch(self._on_implementation, list(share_link.IMPLEMENTATION_NAMES))
         self.refresh()
-        self._schedule_secondary()
-        page = build_layout(self._panes(), template=not _in_notebook() if template is None else template)
-        self.layout = page.root
-        self._views = page.views
+        progressive = self._deferring() is not None and progressive is not False
+        self.page = build_layout(self._panes(), template=not _in_notebook() if template is None else template,
+                                 progressive=progressive)
+        self.layout = self.page.root
+        self._views = self.page.views
         self._laid_out = True
+        if progressive:  # the rest of the page, and then the sweep and overlays, once the first screen is shown
+            pn.state.onload(_call_weakly(self._fill_page))
+        else:
+            self._schedule_secondary()
 
     def _panes(self) -> Panes:
         """What the page lays out."""
@@ -158,6 +172,17 @@ class Dashboard(ViewRefresh, RuleControls, DataSection):
                      comparison=pn.pane.Bokeh(self.comparison.table, sizing_mode="stretch_width"),
                      presets=preset_panel(self.load_preset), examples_menu=examples_menu(self.load_preset),
                      sampled=self.sampled.panel(), implementation=self.implementation.panel(), data=self.data_card)
+
+    def _fill_page(self) -> None:
+        """Add the next group of views held back from the first document; the next group follows on the
+        next tick (a change the user makes meanwhile runs in between), the secondary views after the last."""
+        doc = self.document
+        with set_curdoc(doc), pn.io.hold(doc), doc.models.freeze():  # the model graph recomputed once per group
+            more = self.page.fill()
+        if more:
+            doc.add_next_tick_callback(self._fill_page)
+        else:
+            self._schedule_secondary()
 
     def _on_your_pid(self, *_events: Any) -> None:
         """Your PID changed: its settings go into the state (and the link); the views follow if it is in force."""
@@ -277,6 +302,23 @@ class Dashboard(ViewRefresh, RuleControls, DataSection):
     def servable(self, title: str = "IMC-PID tuning") -> Any:
         """Mark the layout servable (``panel serve``)."""
         return self.layout.servable(title=title)
+
+
+def _call_weakly(method: Any) -> Any:
+    """A function calling the bound ``method`` while its object lives, without keeping it alive.
+
+    Panel keeps ``onload`` callbacks in a dictionary keyed weakly by the document; a callback that
+    held the dashboard (and so the document) would keep a session whose page never reported itself
+    shown (a tab closed while loading) alive for ever.
+    """
+    ref = weakref.WeakMethod(method)
+
+    def call() -> None:
+        bound = ref()
+        if bound is not None:
+            bound()
+
+    return call
 
 
 def _in_notebook() -> bool:

@@ -415,31 +415,82 @@ def _finite(x: float | None) -> float | None:
 
 
 class Plots:
-    """All the dashboard's figures for one session."""
+    """All the dashboard's figures for one session.
+
+    The setpoint figures are made at once; the others when first used (a property), so that a
+    session whose first document holds only the first screen (:class:`app.layout.Boxes`) does not
+    build them before its first page is sent. A figure made later shows the last snapshot, sweep kind
+    and overlays at once.
+    """
 
     def __init__(self, time_unit: str = "s") -> None:
+        self.time_unit = time_unit
         self.setpoint = SetpointPlots(time_unit)
-        self.load = ResponsePlots("load", "Load disturbance: unit step at the plant input", "output y(t)",
-                                  time_unit, with_u=False, reference=0.0)
-        self.output = ResponsePlots("output", "Output disturbance: unit step through Gd", "output y(t)",
-                                    time_unit, with_u=False, reference=0.0)
-        self.bode = BodePlots(time_unit)
-        self.nyquist = NyquistPlot()
-        self.tradeoff = TradeoffPlot()
+        self._shown: tuple[Snapshot, str] | None = None
+        self._overlays: list[Overlay] = []
+
+    def _made(self, name: str, group: Any) -> Any:
+        """Keep the newly made figure group ``name`` and show on it what the others show."""
+        setattr(self, f"_{name}", group)
+        if self._shown is not None:
+            snapshot, sweep_kind = self._shown
+            if isinstance(group, TradeoffPlot):
+                group.show_current(snapshot, sweep_kind)
+            else:
+                group.show(snapshot)
+        if isinstance(group, ResponsePlots) and self._overlays:
+            group.show_overlays(self._overlays)
+        return group
+
+    @property
+    def load(self) -> ResponsePlots:
+        """The load-disturbance response."""
+        return getattr(self, "_load", None) or self._made("load", ResponsePlots(
+            "load", "Load disturbance: unit step at the plant input", "output y(t)", self.time_unit,
+            with_u=False, reference=0.0))
+
+    @property
+    def output(self) -> ResponsePlots:
+        """The output-disturbance response."""
+        return getattr(self, "_output", None) or self._made("output", ResponsePlots(
+            "output", "Output disturbance: unit step through Gd", "output y(t)", self.time_unit,
+            with_u=False, reference=0.0))
+
+    @property
+    def bode(self) -> BodePlots:
+        """The Bode plot of the loop."""
+        return getattr(self, "_bode", None) or self._made("bode", BodePlots(self.time_unit))
+
+    @property
+    def nyquist(self) -> NyquistPlot:
+        """The Nyquist plot of the loop."""
+        return getattr(self, "_nyquist", None) or self._made("nyquist", NyquistPlot())
+
+    @property
+    def tradeoff(self) -> TradeoffPlot:
+        """The robustness / performance trade-off."""
+        return getattr(self, "_tradeoff", None) or self._made("tradeoff", TradeoffPlot())
+
+    def _groups(self) -> list[Any]:
+        """The figure groups made so far."""
+        made = [getattr(self, f"_{n}", None) for n in ("load", "output", "bode", "nyquist", "tradeoff")]
+        return [self.setpoint, *(g for g in made if g is not None)]
 
     def show(self, snapshot: Snapshot, sweep_kind: str) -> None:
         """Update every figure that depends on the current tuning."""
-        self.setpoint.show(snapshot)
-        self.load.show(snapshot)
-        self.output.show(snapshot)
-        self.bode.show(snapshot)
-        self.nyquist.show(snapshot)
-        self.tradeoff.show_current(snapshot, sweep_kind)
+        self._shown = (snapshot, sweep_kind)
+        for group in self._groups():
+            if isinstance(group, TradeoffPlot):
+                group.show_current(snapshot, sweep_kind)
+            else:
+                group.show(snapshot)
 
     def show_overlays(self, overlays: list[Overlay]) -> None:
         """Other rules' responses on every response plot."""
-        for plots in (self.setpoint, self.load, self.output):
-            plots.show_overlays(overlays)
+        self._overlays = list(overlays)
+        for group in self._groups():
+            if isinstance(group, ResponsePlots):
+                group.show_overlays(overlays)
 
     def sources(self) -> dict[str, ColumnDataSource]:
         """Every data source by name (tests and downloads read them)."""

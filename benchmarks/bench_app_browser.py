@@ -9,7 +9,9 @@ has run (the plot is painted). Two measurements:
 * first plot: from the page request (navigation start) to the first painted frame after the setpoint
   plot's data arrived, in a fresh browser context each time (no cache; median of ``--loads``;
   target < 3 s on the benchmark machine), with where the time goes: the server's response (it builds
-  the session's document first), the scripts and styles loaded, the document built by BokehJS;
+  the session's document first), the scripts and styles loaded, the document built by BokehJS, and
+  when the views below the first screen (held back from the first document) are in. The next load
+  starts after that, so that each load meets an idle server;
 * drag: a change every 16 ms for a few seconds (a fast drag); counts the plot updates during the
   drag and the delay from the last change to the plot showing the last value. That delay staying
   near one step's latency, however many changes were sent, shows there is no queue build-up
@@ -125,8 +127,12 @@ def first_plot_times(url: str, loads: int, phases: list[dict[str, float]] | None
             page.add_init_script(WATCH_DOCUMENT)
             page.goto(url, wait_until="commit")
             times.append(float(page.evaluate(FIRST_PLOT)))
+            measured = page.evaluate(PHASES)
+            # the rest of the page (held back from the first document) is in: no placeholder is left
+            page.wait_for_selector(".imc-drawing", state="detached", timeout=60_000)
+            complete = float(page.evaluate("() => performance.now()"))
             if phases is not None:
-                phases.append({**page.evaluate(PHASES), "first_plot": times[-1]})
+                phases.append({**measured, "first_plot": times[-1], "complete": complete})
             context.close()
         browser.close()
     return times
@@ -151,6 +157,7 @@ def run(steps: int = 40, drag_seconds: float = 3.0, loads: int = 5) -> dict[str,
             page.wait_for_selector(".imc-view-setpoint canvas", timeout=60_000)
             dash = served.latest()
             page.wait_for_function("() => window.Bokeh && Bokeh.documents.length > 0", timeout=60_000)
+            page.wait_for_selector(".imc-drawing", state="detached", timeout=60_000)  # the whole page is in
             time.sleep(1.0)
             slider = dash.controls["lam"].widget._slider
             slider_id = next(iter(slider._models.values()))[0].id
@@ -210,7 +217,8 @@ def main() -> int:
     print(f"  where it goes (medians, ms after the request): server response {r['load_response_median']:.0f} "
           f"(the session's document is built first), scripts and styles loaded {r['load_scripts_median']:.0f} "
           f"({r['load_resource_kb_median']:.0f} kB), document built by BokehJS {r['load_document_median']:.0f}, "
-          f"first painted plot {r['load_first_plot_median']:.0f}")
+          f"first painted plot {r['load_first_plot_median']:.0f}; the rest of the page (held back from the first "
+          f"document) in {r['load_complete_median']:.0f}")
     print(f"λ change -> re-rendered plot (Chromium): median {r['step_median_ms']:.0f} ms, "
           f"p95 {r['step_p95_ms']:.0f} ms, max {r['step_max_ms']:.0f} ms  (target p95 <= 100 ms: "
           f"{'met' if r['step_p95_ms'] <= 100 else 'NOT met'})")

@@ -49,8 +49,13 @@ def server_log() -> Iterator[LogCapture]:
 
 @pytest.fixture(scope="session")
 def served(server_log: LogCapture) -> Iterator[ServedApp]:
-    """The dashboard served in-process on a free port."""
-    app = serve()
+    """The dashboard served in-process on a free port, each page whole in its first document.
+
+    bokeh.client drops server patches that arrive while it waits for a reply and never sends the
+    ``document_ready`` event a browser sends, so it would never receive the views a progressive page
+    adds after it (tests/app/test_page_load.py tests that page with browser-like sessions).
+    """
+    app = serve(progressive=False)
     yield app
     app.stop()
 

@@ -42,7 +42,14 @@ def open_app(page: Any, served: Any, query: str = "") -> Any:
     dash = served.latest(after=before)
     page.wait_for_function(f"(n) => ({READ_Y})('setpoint-pid') !== null && ({READ_Y})('setpoint-pid').length == n",
                            arg=len(dash.plots.setpoint.pid.data["y"]), timeout=30_000)
+    wait_for_whole_page(page, dash)
     return dash
+
+
+def wait_for_whole_page(page: Any, dash: Any) -> None:
+    """Wait until the views held back from the first document are in the page (app/layout.py, Boxes)."""
+    wait_until(lambda: dash.page.complete, what="the server to add the rest of the page")
+    page.wait_for_selector(".imc-drawing", state="detached", timeout=30_000)
 
 
 def browser_y(page: Any, name: str = "setpoint-pid") -> np.ndarray:
