@@ -6,7 +6,8 @@ Panel or Bokeh version outside the tested range, or when ``IMC_COMPAT_OFF`` name
 skipped with one warning line and the framework's own behaviour stays.
 
 Server side, process-wide (``app.transport.install``, ``deploy/server_setup.py``):
-:mod:`~app.compat.bokeh_ws_nodelay`, :mod:`~app.compat.panel_dispatch`, :mod:`~app.compat.session_gc`.
+:mod:`~app.compat.bokeh_ws_nodelay`, :mod:`~app.compat.panel_dispatch`, :mod:`~app.compat.panel_mathjax`,
+:mod:`~app.compat.session_gc`.
 Per widget or pane (mixins of :mod:`app.guard` and :mod:`app.panes`):
 :mod:`~app.compat.panel_events`, :mod:`~app.compat.panel_debounce`,
 :mod:`~app.compat.panel_callback_registry`, :mod:`~app.compat.panel_text_update`.

@@ -150,3 +150,29 @@ def test_a_change_before_the_rest_arrives_shows_in_the_views_added_later(progres
 
     np.testing.assert_allclose(db, bode_db(3.7))
     assert len(db) != len(bode_db(2.0)) or not np.allclose(db, bode_db(2.0))
+
+
+def test_the_page_loads_no_mathjax(progressive_served):
+    """The formulas are KaTeX; no text pane holds TeX for MathJax, so the page does not load its bundle."""
+    status, body = progressive_served.get()
+    assert status == 200
+    assert "bokeh.min.js" in body and "katex" in body  # the page's own scripts are there
+    assert "bokeh-mathjax" not in body
+
+
+def test_a_text_pane_with_tex_still_gets_mathjax():
+    """The patch only narrows Panel's test: a Markdown pane holding TeX still brings the bundle."""
+    import panel as pn
+    from panel.io import resources
+
+    from app.transport import install
+
+    install()
+    doc = Document()
+    with set_curdoc(doc):
+        plain = pn.pane.Markdown("no math here").get_root(doc)
+        tex = pn.pane.Markdown("$$x^2$$").get_root(doc)
+        disabled = pn.pane.HTML("$$x^2$$", disable_math=True).get_root(doc)
+    assert not resources._panel_use_mathjax([plain])
+    assert not resources._panel_use_mathjax([disabled])
+    assert resources._panel_use_mathjax([tex])
