@@ -6,6 +6,7 @@ batches them with :func:`panel.io.hold`. The data plotted is exactly imccore's a
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, cast
 
 import numpy as np
@@ -414,6 +415,14 @@ def _finite(x: float | None) -> float | None:
     return float(x) if x is not None and np.isfinite(x) else None
 
 
+def _show_on(group: Any, snapshot: Snapshot, sweep_kind: str) -> None:
+    """Show ``snapshot`` on one figure group (the trade-off plot marks the current λ on its sweep)."""
+    if isinstance(group, TradeoffPlot):
+        group.show_current(snapshot, sweep_kind)
+    else:
+        group.show(snapshot)
+
+
 class Plots:
     """All the dashboard's figures for one session.
 
@@ -426,69 +435,60 @@ class Plots:
     def __init__(self, time_unit: str = "s") -> None:
         self.time_unit = time_unit
         self.setpoint = SetpointPlots(time_unit)
+        self._made: dict[str, Any] = {}  # the figure groups made so far, by name
         self._shown: tuple[Snapshot, str] | None = None
         self._overlays: list[Overlay] = []
 
-    def _made(self, name: str, group: Any) -> Any:
-        """Keep the newly made figure group ``name`` and show on it what the others show."""
-        setattr(self, f"_{name}", group)
-        if self._shown is not None:
-            snapshot, sweep_kind = self._shown
-            if isinstance(group, TradeoffPlot):
-                group.show_current(snapshot, sweep_kind)
-            else:
-                group.show(snapshot)
-        if isinstance(group, ResponsePlots) and self._overlays:
-            group.show_overlays(self._overlays)
+    def _group(self, name: str, make: Callable[[], Any]) -> Any:
+        """The figure group ``name``, made (and shown what the others show) on first use."""
+        group = self._made.get(name)
+        if group is None:
+            group = self._made[name] = make()
+            if self._shown is not None:
+                _show_on(group, *self._shown)
+            if isinstance(group, ResponsePlots) and self._overlays:
+                group.show_overlays(self._overlays)
         return group
 
     @property
     def load(self) -> ResponsePlots:
         """The load-disturbance response."""
-        return getattr(self, "_load", None) or self._made("load", ResponsePlots(
+        return self._group("load", lambda: ResponsePlots(
             "load", "Load disturbance: unit step at the plant input", "output y(t)", self.time_unit,
             with_u=False, reference=0.0))
 
     @property
     def output(self) -> ResponsePlots:
         """The output-disturbance response."""
-        return getattr(self, "_output", None) or self._made("output", ResponsePlots(
+        return self._group("output", lambda: ResponsePlots(
             "output", "Output disturbance: unit step through Gd", "output y(t)", self.time_unit,
             with_u=False, reference=0.0))
 
     @property
     def bode(self) -> BodePlots:
         """The Bode plot of the loop."""
-        return getattr(self, "_bode", None) or self._made("bode", BodePlots(self.time_unit))
+        return self._group("bode", lambda: BodePlots(self.time_unit))
 
     @property
     def nyquist(self) -> NyquistPlot:
         """The Nyquist plot of the loop."""
-        return getattr(self, "_nyquist", None) or self._made("nyquist", NyquistPlot())
+        return self._group("nyquist", NyquistPlot)
 
     @property
     def tradeoff(self) -> TradeoffPlot:
         """The robustness / performance trade-off."""
-        return getattr(self, "_tradeoff", None) or self._made("tradeoff", TradeoffPlot())
-
-    def _groups(self) -> list[Any]:
-        """The figure groups made so far."""
-        made = [getattr(self, f"_{n}", None) for n in ("load", "output", "bode", "nyquist", "tradeoff")]
-        return [self.setpoint, *(g for g in made if g is not None)]
+        return self._group("tradeoff", TradeoffPlot)
 
     def show(self, snapshot: Snapshot, sweep_kind: str) -> None:
-        """Update every figure that depends on the current tuning."""
+        """Update every figure made so far that depends on the current tuning."""
         self._shown = (snapshot, sweep_kind)
-        for group in self._groups():
-            if isinstance(group, TradeoffPlot):
-                group.show_current(snapshot, sweep_kind)
-            else:
-                group.show(snapshot)
+        for group in (self.setpoint, *self._made.values()):
+            _show_on(group, snapshot, sweep_kind)
 
     def show_overlays(self, overlays: list[Overlay]) -> None:
-        """Other rules' responses on every response plot."""
+        """Other rules' responses on every response plot made so far."""
         self._overlays = list(overlays)
-        for group in self._groups():
+        for group in (self.setpoint, *self._made.values()):
             if isinstance(group, ResponsePlots):
                 group.show_overlays(overlays)
 
