@@ -198,11 +198,12 @@ def main_area(p: Panes, boxes: Boxes | None = None) -> tuple[list[Any], list[Any
     pl = p.plots
     boxes = boxes or Boxes(progressive=False)
 
-    def box(title: str, views: Callable[[], list[Any]], css: str, what: str, height: int) -> Any:
+    def box(title: str, views: Callable[[], list[Any]], css: str, what: str, height: int,
+            own_layer: bool = False) -> Any:
         # the heights stand in for the boxes until first shown (theme.box) and for their views until
         # they are in (Boxes.make)
-        return boxes.make(lambda *objects: theme.box(title, *objects, css=css, skip_offscreen=height), views, css,
-                          what, height)
+        return boxes.make(lambda *objects: theme.box(title, *objects, css=css, skip_offscreen=height,
+                                                     own_layer=own_layer), views, css, what, height)
 
     h = theme.PLOT_HEIGHT
     setpoint = theme.box("", pl.setpoint.y, pl.setpoint.u, css="imc-view-setpoint")
@@ -224,7 +225,7 @@ def main_area(p: Panes, boxes: Boxes | None = None) -> tuple[list[Any], list[Any
         extra.append(box("Every rule that applies to this model (each at its defaults; the current rule "
                          "as tuned now): click a row to select that rule, click a header to sort",
                          lambda: [p.comparison, theme.message_pane("hint", COMPARISON_KEY, margin=(0, 8))],
-                         "imc-view-comparison", "the comparison of every rule", 420))
+                         "imc-view-comparison", "the comparison of every rule", 420, own_layer=True))
     presets = box(PRESETS_TITLE, lambda: [p.presets], "imc-view-presets", "the worked examples", 600)
     grid = pn.FlexBox(left, right, flex_wrap="wrap", align_content="flex-start",
                       align_items="flex-start", sizing_mode="stretch_width")

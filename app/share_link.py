@@ -15,6 +15,7 @@ from typing import Any
 
 import panel as pn
 import param
+from panel.io.state import set_curdoc
 
 import imccore as ic
 
@@ -25,12 +26,22 @@ from .state import MANUAL, URL_NAMES, DashboardState, check_value
 ShowError = Callable[[str, str], None]
 
 
+#: In a server session the address bar follows the state this long after a change (at most one write
+#: per interval, always of the latest state): a λ drag writes the link every 0.3 s, not at every update.
+LINK_DELAY_MS = 300
+
+
 def sync(state: DashboardState, show_error: ShowError) -> None:
     """Mirror ``state`` in the URL of a server session (nothing outside one).
 
     The link's values are in the state when this returns (before the first evaluation); values the
     state rejects are shown beside their controls (:func:`apply_link_values`). Once the browser is
-    connected, every synced parameter is written to the address bar (:func:`write_full_url`).
+    connected, every synced parameter is written to the address bar (:func:`write_full_url`), and
+    again :data:`LINK_DELAY_MS` after each change (:class:`LinkWriter`).
+
+    Panel's ``Location.sync`` is not used: it writes the query string at every change, and the
+    browser then sends the new address back (one more message for the server and the page per λ
+    update, during a drag too).
 
     Examples
     --------
@@ -38,10 +49,71 @@ def sync(state: DashboardState, show_error: ShowError) -> None:
     >>> sync(DashboardState(), lambda name, text: None)  # outside a server session: nothing to do
     """
     doc = pn.state.curdoc
-    if doc is None or not doc.session_context or pn.state.location is None:
+    location = pn.state.location
+    if doc is None or not doc.session_context or location is None:
         return
-    pn.state.location.sync(state, URL_NAMES, on_error=lambda values: apply_link_values(state, values, show_error))
-    pn.state.onload(lambda: write_full_url(state))
+    apply_link_values(state, link_values(state, location.query_params), show_error)
+    writer = LinkWriter(state, doc)
+    state.param.watch(writer.changed, list(URL_NAMES))
+    pn.state.onload(writer.write)
+
+
+def link_values(state: DashboardState, query: dict[str, Any]) -> dict[str, Any]:
+    """The state's values in ``query`` (Panel's parsed query string), as their parameters read them.
+
+    Keys are :data:`URL_NAMES`' values. A value its parameter cannot read stays as it is, for
+    :func:`apply_link_values` to report; values equal to the state's are left out.
+
+    Examples
+    --------
+    >>> from app.state import DashboardState
+    >>> from panel.util import parse_query
+    >>> link_values(DashboardState(), parse_query("?lam=2.5&K=oops&tau=10.0&unknown=1"))
+    {'K': 'oops', 'lam': 2.5}
+    """
+    values = {}
+    for name, key in URL_NAMES.items():
+        if key not in query:
+            continue
+        raw = query[key]
+        try:
+            value = state.param[name].deserialize(raw)
+        except Exception:  # noqa: BLE001 - any parser's error: the raw text goes on to be reported
+            value = raw
+        try:
+            equal = bool(value == getattr(state, name))
+        except Exception:  # noqa: BLE001 - values that do not compare (arrays) count as changed
+            equal = False
+        if not equal:
+            values[name] = value
+    return dict(sorted(values.items()))
+
+
+class LinkWriter:
+    """Writes a session's link to its address bar :data:`LINK_DELAY_MS` after a change, always the latest.
+
+    Changes within the delay share one write; it runs in the session's document's IOLoop.
+    """
+
+    def __init__(self, state: DashboardState, doc: Any) -> None:
+        self.state = state
+        self.doc = doc
+        self.pending = False
+
+    def changed(self, *events: Any) -> None:
+        """A synced parameter changed: write the link once the delay is over (if not already due)."""
+        if not self.pending:
+            self.pending = True
+            self.doc.add_timeout_callback(self._write_due, LINK_DELAY_MS)
+
+    def _write_due(self) -> None:
+        self.pending = False
+        with set_curdoc(self.doc):
+            self.write()
+
+    def write(self) -> None:
+        """Write every synced parameter to the address bar now."""
+        write_full_url(self.state)
 
 
 def write_full_url(state: DashboardState) -> None:

@@ -104,13 +104,20 @@ def box_title(title: str):
 
 
 def box(title: str, *objects: object, css: str, flex: str = "1 1 auto", skip_offscreen: int | None = None,
-        **kw: object):
+        own_layer: bool = False, **kw: object):
     """A view in a bordered box, with an optional title strip.
 
     ``skip_offscreen`` (a height in pixels) lets the browser skip the box's style, layout and paint
     while it is out of view (CSS ``content-visibility: auto``), the height standing in for it until it
     has been shown once. For boxes below the first screen: a page load and every update then render
-    only what is in view (see docs/performance.md).
+    only what is in view (see docs/performance.md). Chromium counts a box within one and a half
+    viewports of the screen as in view, so that does not skip the boxes just below the first screen.
+
+    ``own_layer`` paints the box in a compositing layer of its own (``will-change: transform``). For a
+    box with many paint chunks (a table widget) that the browser paints at every frame: Chromium then
+    assigns the page's layers ("Layerize") without testing each of the box's chunks for overlap with
+    the figures' canvas layers above it. On the comparison table that cut Layerize from about 50 to
+    12 ms per λ change (docs/performance.md).
     """
     import panel as pn
 
@@ -118,6 +125,8 @@ def box(title: str, *objects: object, css: str, flex: str = "1 1 auto", skip_off
     styles = {"flex": flex, **BOX_STYLES}
     if skip_offscreen is not None:
         styles |= {"content-visibility": "auto", "contain-intrinsic-size": f"auto {skip_offscreen}px"}
+    if own_layer:
+        styles |= {"will-change": "transform"}
     return pn.Column(*head, *objects, sizing_mode="stretch_width", css_classes=[css, "imc-box"],
                      styles=styles, margin=(5, 5), **kw)
 

@@ -12,5 +12,6 @@ Per widget or pane (mixins of :mod:`app.guard` and :mod:`app.panes`):
 :mod:`~app.compat.panel_events`, :mod:`~app.compat.panel_debounce`,
 :mod:`~app.compat.panel_callback_registry`, :mod:`~app.compat.panel_text_update`.
 In the browser (JavaScript installed by :mod:`app.browser`): :mod:`~app.compat.bokehjs_stylesheet`,
-:mod:`~app.compat.bokehjs_legend`, :mod:`~app.compat.bokehjs_offscreen`, :mod:`~app.compat.panel_history`.
+:mod:`~app.compat.bokehjs_style_reads`, :mod:`~app.compat.bokehjs_legend`, :mod:`~app.compat.bokehjs_offscreen`,
+:mod:`~app.compat.panel_history`.
 """

@@ -26,8 +26,16 @@ from ui_helpers import (  # tests/ui is on sys.path (pytest's rootdir-relative i
 )
 
 import imccore as ic
-from app import engine
-from app.browser import HISTORY_MARKER, LEGEND_MARKER, OFFSCREEN_MARKER, PATCH_MARKER
+from app import engine, share_link
+from app.browser import (
+    FONT_SIZE_MARKER,
+    HISTORY_MARKER,
+    LEGEND_MARKER,
+    OFFSCREEN_MARKER,
+    PATCH_MARKER,
+    STYLE_READS_MARKER,
+)
+from app.compat.bokehjs_style_reads import VISUAL_NAMES
 from app.numbers import fmt
 from imccore.paper import EXAMPLES
 
@@ -208,6 +216,35 @@ def test_lambda_changes_replace_the_history_entry(page, page_log, ui_served):
     assert page_log.errors == []
 
 
+def test_a_burst_of_changes_writes_the_link_once(page, page_log, ui_served):
+    """Five λ changes within the link's delay give one write of the address (app/share_link.py), the last λ.
+
+    Each write makes the browser send its new address back; writing at every update (Panel's
+    ``Location.sync``) cost the server and the page one more message per λ update of a drag.
+    """
+    dash = open_app(page, ui_served)
+    wait_until(lambda: "lam=" in page_href(page), what="the initial URL write")
+    time.sleep(share_link.LINK_DELAY_MS / 1000 + 0.3)
+    sent = []
+    cdp = page.context.new_cdp_session(page)
+    cdp.send("Network.enable")
+    cdp.on("Network.webSocketFrameSent", lambda e: sent.append(e["response"]["payloadData"]))
+    lam0 = dash.snapshot.tuning.lam
+    lams = [round(lam0 * (1 + 0.1 * k), 3) for k in range(1, 6)]
+    for lam in lams:
+        set_lam_in_browser(page, dash, lam)
+        time.sleep(0.04)
+    url_lam = lambda: float(parse_qs(urlparse(page_href(page)).query).get("lam", ["nan"])[0])  # noqa: E731
+    wait_until(lambda: abs(url_lam() - lams[-1]) < 1e-9, what=f"the URL to show λ = {lams[-1]}")
+    time.sleep(share_link.LINK_DELAY_MS / 1000 + 0.3)
+    events = [e for f in sent if f.startswith('{"events"') for e in json.loads(f)["events"]]
+    addresses = [e for e in events if e.get("attr") == "href"]
+    assert len([e for e in events if e.get("attr") == "value"]) >= 2  # the burst reached the server
+    assert len(addresses) <= 2, addresses
+    assert abs(url_lam() - lams[-1]) < 1e-9
+    assert page_log.errors == []
+
+
 LEGEND_ENTRIES = """([id, keep]) => {
   const view = Bokeh.index.find_one(Bokeh.documents[0].get_model_by_id(id));
   if (keep) {
@@ -278,4 +315,87 @@ def test_offscreen_plots_repaint_when_scrolled_into_view(page, page_log, ui_serv
     assert page.evaluate(VIEW_STATE, hidden)["paints"] == 0  # ... and has not painted it yet
     page.evaluate("(id) => Bokeh.index.find_one(Bokeh.documents[0].get_model_by_id(id)).el.scrollIntoView()", hidden)
     wait_until(lambda: page.evaluate(VIEW_STATE, hidden)["paints"] >= 1, what="the Bode phase plot's repaint in view")
+    assert page_log.errors == []
+
+
+COUNT_STYLE_READS = """() => {
+  // every computed-style lookup from BokehJS's own bundle (not its table widget's, SlickGrid)
+  const read = window.getComputedStyle;
+  window.__imc_style_reads = 0;
+  window.getComputedStyle = function (...args) {
+    const stack = new Error().stack || "";
+    if (/bokeh(\\.min)?\\.js/.test(stack)) {
+      window.__imc_style_reads += 1;
+    }
+    return read.apply(this, args);
+  };
+}"""
+
+
+FIGURES = """() => {
+  const {Plot} = Bokeh.require("models/plots/plot");
+  return [...Bokeh.documents[0].all_models].filter((model) => model instanceof Plot).length;
+}"""
+
+
+def test_figures_read_no_computed_style_while_painting(page, page_log, ui_served):
+    """A λ change repaints the figures without asking for computed styles (app/compat/bokehjs_style_reads.py).
+
+    Without the patch BokehJS looks up each visual's CSS custom properties and each figure's font size
+    at every paint: over a thousand lookups for one λ change, each forcing a style recalculation.
+    With it a figure reads its font size once per layout, so a few lookups at most remain.
+    """
+    dash = open_app(page, ui_served)
+    wait_for_prototype_patch(page, "core/visuals/visual", "VisualProperties", STYLE_READS_MARKER)
+    wait_for_prototype_patch(page, "models/plots/plot_canvas", "PlotView", FONT_SIZE_MARKER)
+    shown = dash.plots.setpoint.y.id
+    page.evaluate(COUNT_PAINTS, [shown])
+    page.evaluate(COUNT_STYLE_READS)
+    y0 = browser_y(page)
+    set_lam_in_browser(page, dash, round(dash.state.lam * 1.5, 3))
+    wait_until(lambda: not np.array_equal(browser_y(page), y0), what="the re-rendered setpoint plot")
+    wait_until(lambda: page.evaluate(VIEW_STATE, shown)["paints"] >= 1, what="the setpoint plot's repaint")
+    time.sleep(0.5)
+    reads = page.evaluate("() => window.__imc_style_reads")
+    figures = page.evaluate(FIGURES)
+    assert figures >= 8
+    assert reads <= figures, f"{reads} computed-style lookups by BokehJS for one λ change"
+    assert page_log.errors == []
+
+
+VISUAL_PROPERTIES_SET = """(names) => {
+  // every stylesheet of the page (documents, shadow roots, adopted sheets) and every style attribute
+  const pattern = new RegExp(`--bk-[a-z-]*(${names.join("|")})\\s*:`);
+  let sheets = 0;
+  const found = [];
+  const scan = (sheet) => {
+    sheets += 1;
+    for (const rule of sheet.cssRules) {
+      if (pattern.test(rule.cssText)) found.push(rule.cssText.slice(0, 200));
+    }
+  };
+  const walk = (root) => {
+    for (const sheet of [...root.styleSheets, ...(root.adoptedStyleSheets || [])]) scan(sheet);
+    for (const el of root.querySelectorAll("*")) {
+      const inline = el.getAttribute("style");
+      if (inline && pattern.test(inline)) found.push(inline.slice(0, 200));
+      if (el.shadowRoot) walk(el.shadowRoot);
+    }
+  };
+  walk(document);
+  return {sheets, found};
+}"""
+
+
+def test_no_stylesheet_sets_bokeh_visual_properties(page, page_log, ui_served):
+    """The premise of app/compat/bokehjs_style_reads.py: no stylesheet of the page sets a ``--bk-*`` visual property.
+
+    The patch answers BokehJS's lookups of those custom properties as "not set" without asking the
+    browser, which is exact only while nothing in the page sets one (Bokeh, Panel, this app's CSS).
+    """
+    open_app(page, ui_served)
+    page.evaluate("() => window.scrollTo(0, document.body.scrollHeight)")
+    scanned = page.evaluate(VISUAL_PROPERTIES_SET, list(VISUAL_NAMES))
+    assert scanned["sheets"] > 100, scanned["sheets"]  # the whole page was scanned, shadow roots included
+    assert scanned["found"] == []
     assert page_log.errors == []
