@@ -291,6 +291,13 @@ READ_GAIN = """() => {
   return Array.from(data instanceof Map ? data.get("db") : data.db);
 }"""
 
+TAKEN_IN = """(id) => {
+  // [the y the figure's first line renderer draws, the y its data source holds]
+  const view = Bokeh.index.find_one(Bokeh.documents[0].get_model_by_id(id));
+  const line = [...view.renderer_views.values()].find((r) => r.glyph !== undefined && r.glyph.y !== undefined);
+  return [Array.from(line.glyph.y), Array.from(line.model.data_source.get_column(line.model.glyph.y.field))];
+}"""
+
 VIEW_STATE = """(id) => {
   const view = Bokeh.index.find_one(Bokeh.documents[0].get_model_by_id(id));
   const box = view.el.getBoundingClientRect();
@@ -299,22 +306,32 @@ VIEW_STATE = """(id) => {
 
 
 def test_offscreen_plots_repaint_when_scrolled_into_view(page, page_log, ui_served):
-    """A λ change repaints the plots in view; one below the fold repaints when it scrolls into view (app/browser.py)."""
+    """A λ change repaints the plots in view; one below the fold takes in its data and repaints in view.
+
+    app/compat/bokehjs_offscreen.py: until then the figure's line renderers keep their old data (the
+    page's data source has the new one); once in view they show the source's data.
+    """
     dash = open_app(page, ui_served)
     wait_for_prototype_patch(page, "models/plots/plot_canvas", "PlotView", OFFSCREEN_MARKER)
-    shown, hidden = dash.plots.setpoint.y.id, dash.plots.bode.phase.id
+    shown, hidden, gain = dash.plots.setpoint.y.id, dash.plots.bode.phase.id, dash.plots.bode.mag.id
     page.evaluate("() => window.scrollTo(0, 0)")
     assert page.evaluate(VIEW_STATE, hidden)["below"] > 200, "the Bode phase plot should start below the fold"
-    page.evaluate(COUNT_PAINTS, [shown, hidden])
+    assert page.evaluate(VIEW_STATE, gain)["below"] > 200, "the Bode magnitude plot should start below the fold"
+    page.evaluate(COUNT_PAINTS, [shown, hidden, gain])
     y0, gain0 = browser_y(page), page.evaluate(READ_GAIN)
     set_lam_in_browser(page, dash, round(dash.state.lam * 1.5, 3))
     wait_until(lambda: not np.array_equal(browser_y(page), y0), what="the re-rendered setpoint plot")
     wait_until(lambda: page.evaluate(VIEW_STATE, shown)["paints"] >= 1, what="the setpoint plot's repaint")
     time.sleep(0.5)
-    assert page.evaluate(READ_GAIN) != gain0  # the off-screen plot has its new data ...
-    assert page.evaluate(VIEW_STATE, hidden)["paints"] == 0  # ... and has not painted it yet
-    page.evaluate("(id) => Bokeh.index.find_one(Bokeh.documents[0].get_model_by_id(id)).el.scrollIntoView()", hidden)
+    assert page.evaluate(READ_GAIN) != gain0  # the off-screen plot's source has its new data ...
+    assert page.evaluate(VIEW_STATE, hidden)["paints"] == 0  # ... the plot has not painted it yet ...
+    drawn, held = page.evaluate(TAKEN_IN, gain)  # (a PI's phase does not change with kc; its gain does)
+    assert not np.allclose(drawn, held)  # ... nor taken it in
+    page.evaluate("(id) => Bokeh.index.find_one(Bokeh.documents[0].get_model_by_id(id)).el.scrollIntoView()", gain)
+    wait_until(lambda: page.evaluate(VIEW_STATE, gain)["paints"] >= 1, what="the Bode magnitude plot's repaint in view")
     wait_until(lambda: page.evaluate(VIEW_STATE, hidden)["paints"] >= 1, what="the Bode phase plot's repaint in view")
+    drawn, held = page.evaluate(TAKEN_IN, gain)
+    np.testing.assert_array_equal(drawn, held)
     assert page_log.errors == []
 
 

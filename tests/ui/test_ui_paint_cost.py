@@ -1,7 +1,9 @@
 """What keeps a λ change cheap for the browser (issue 11, the λ-change floor), checked in Chromium.
 
 * No widget part asks for a composited layer of its own (``will-change``, ``backface-visibility:
-  hidden``): Chromium would assign the page's layers again at every frame a plot repaints in.
+  hidden``): Chromium would assign the page's layers again at every frame a plot repaints in. The one
+  element that does is the comparison table's box (``theme.box(own_layer=True)``): its table's many
+  paint chunks then go into one layer without each being tested for overlap with the figures' canvases.
 * The boxes below the first screen let the browser skip them while out of view
   (``content-visibility: auto``), those in view do not.
 * The comparison table, below the first screen, follows a λ change after the plots (its current row
@@ -55,7 +57,8 @@ TABLE_LAM = """() => {
 def test_no_widget_part_is_a_layer_of_its_own(page, page_log, ui_served):
     open_app(page, ui_served)
     assert page.locator(".noUi-handle").count() > 5  # the sliders are there, shadow DOM or not
-    assert page.evaluate(LAYER_HINTS) == []
+    (own,) = page.evaluate(LAYER_HINTS)  # only the comparison table's box
+    assert "imc-view-comparison" in own.split()
     assert page_log.errors == []
 
 
