@@ -125,11 +125,24 @@ def write_full_url(state: DashboardState) -> None:
     location = pn.state.location
     if location is None:
         return
-    query: dict[str, Any] = {}
+    location.update_query(**link_query(state))
+
+
+def link_query(state: DashboardState) -> dict[str, str]:
+    """The query string's values for ``state``: each synced parameter serialized, keyed by its URL name.
+
+    Examples
+    --------
+    >>> from app.state import DashboardState
+    >>> query = link_query(DashboardState(lam=2.5))
+    >>> query["lam"], query["model"]
+    ('2.5', 'fopdt')
+    """
+    query: dict[str, str] = {}
     for name, key in URL_NAMES.items():
         value = state.param[name].serialize(getattr(state, name))
         query[key] = value if isinstance(value, str) else json.dumps(value)
-    location.update_query(**query)
+    return query
 
 
 def apply_link_values(state: DashboardState, values: dict[str, Any], show_error: ShowError) -> None:

@@ -9,14 +9,18 @@ import csv
 import io
 import json
 import math
+from urllib.parse import urlencode
 
 import numpy as np
 import panel as pn
 import param
 import pytest
+from bokeh.document import Document
+from panel.io.state import set_curdoc
+from panel.util import parse_query
 
 import imccore as ic
-from app import engine
+from app import engine, share_link
 from app.dashboard import Dashboard, create_dashboard
 from app.downloads import responses_csv, tuning_csv, tuning_json
 from app.numbers import fmt
@@ -61,6 +65,43 @@ def test_every_state_parameter_is_synced_to_the_url():
     names = set(DashboardState.param) - {"name"}
     assert names == set(URL_NAMES)
     assert len(set(URL_NAMES.values())) == len(URL_NAMES)
+
+
+def test_a_written_link_reads_back_as_the_same_state():
+    """The query string the app writes, parsed by Panel's own parser as a browser's request is, gives the state back."""
+    written = DashboardState(model_type="sopdt", K=1.5, tau=8.0, tau2=3.0, theta=1.0, rule="simc-pid", lam=1.5,
+                             form="series", time_unit="min", compare=["amigo-pid", "imc-b"], gd_tau=12.0)
+    query = parse_query("?" + urlencode(share_link.link_query(written)))
+    read, errors = DashboardState(), {}
+    share_link.apply_link_values(read, share_link.link_values(read, query), errors.__setitem__)
+    assert errors == {}
+    assert read.values() == written.values()
+
+
+def test_a_link_value_the_state_cannot_take_is_reported_and_the_others_applied():
+    read, errors = DashboardState(), {}
+    values = share_link.link_values(read, parse_query("?lam=abc&K=2.0&tau=7.5&bogus=1"))
+    assert values == {"lam": "abc", "tau": 7.5}  # K = 2 is the state's already; unknown names are not read
+    share_link.apply_link_values(read, values, errors.__setitem__)
+    assert read.tau == 7.5 and read.lam == DashboardState().lam
+    assert list(errors) == ["lam"] and errors["lam"].startswith("from the link:")
+
+
+def test_a_burst_of_changes_writes_the_link_once_with_the_latest_state():
+    doc = Document()
+    scheduled = []
+    doc.add_timeout_callback = lambda callback, ms: scheduled.append((callback, ms))  # type: ignore[method-assign]
+    state = DashboardState()
+    writer = share_link.LinkWriter(state, doc)
+    state.param.watch(writer.changed, list(URL_NAMES))
+    for lam in (1.5, 2.5, 3.5):
+        state.lam = lam
+    assert [ms for _, ms in scheduled] == [share_link.LINK_DELAY_MS]
+    scheduled[0][0]()  # the delay is over
+    with set_curdoc(doc):
+        assert pn.state.location.query_params["lam"] == 3.5
+    state.lam = 4.0
+    assert len(scheduled) == 2  # a later change schedules the next write
 
 
 @pytest.mark.parametrize("name, value", [
