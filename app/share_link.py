@@ -125,7 +125,8 @@ def write_full_url(state: DashboardState) -> None:
     location = pn.state.location
     if location is None:
         return
-    location.update_query(**link_query(state))
+    query: dict[str, Any] = link_query(state)  # Panel annotates each keyword as a Mapping
+    location.update_query(**query)
 
 
 def link_query(state: DashboardState) -> dict[str, str]:
