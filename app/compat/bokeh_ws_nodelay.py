@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 from typing import Any
 
-from .gate import applies
+from .gate import applies, replace_once
 
 #: Marker on the wrapper, so that installing twice wraps once.
 MARKER = "_imc_nodelay"
@@ -33,16 +33,13 @@ def install() -> bool:
         return False
     from bokeh.server.views.ws import WSHandler
 
-    if getattr(WSHandler.open, MARKER, False):
-        return True
-    original_open = WSHandler.open
+    def nodelay(original_open: Any) -> Any:
+        def open(self: Any, *args: Any, **kwargs: Any) -> Any:
+            with contextlib.suppress(Exception):  # never refuse a connection over a socket option
+                self.set_nodelay(True)
+            return original_open(self, *args, **kwargs)
 
-    def open(self: Any, *args: Any, **kwargs: Any) -> Any:
-        with contextlib.suppress(Exception):  # never refuse a connection over a socket option
-            self.set_nodelay(True)
-        return original_open(self, *args, **kwargs)
+        return open
 
-    setattr(open, MARKER, True)
-    open.__wrapped__ = original_open  # type: ignore[attr-defined]
-    WSHandler.open = open  # type: ignore[method-assign]
+    replace_once(WSHandler, "open", MARKER, nodelay)
     return True

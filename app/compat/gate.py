@@ -14,7 +14,9 @@ from __future__ import annotations
 import logging
 import os
 import re
+from collections.abc import Callable
 from importlib.metadata import PackageNotFoundError, version
+from typing import Any
 
 log = logging.getLogger("app.compat")
 
@@ -80,3 +82,28 @@ def applies(patch: str, package: str, unfixed: str) -> bool:
                     found, low, high, unfixed)
         return False
     return True
+
+
+def replace_once(owner: Any, name: str, marker: str, make: Callable[[Any], Any]) -> None:
+    """Replace ``owner.<name>`` by ``make(original)``, unless the replacement marked ``marker`` is there.
+
+    The shape every server-side wrapper of this package installs itself with: installing twice
+    replaces once, the replacement carries ``marker`` (set to ``True``) and keeps the original as
+    ``__wrapped__`` (what the tests reach it by).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> owner = SimpleNamespace(f=lambda x: x)
+    >>> for _ in range(2):
+    ...     replace_once(owner, "f", "_doubled", lambda f: lambda x: 2 * f(x))
+    >>> owner.f(3), owner.f.__wrapped__(3)
+    (6, 3)
+    """
+    original = getattr(owner, name)
+    if getattr(original, marker, False):
+        return
+    replacement = make(original)
+    setattr(replacement, marker, True)
+    replacement.__wrapped__ = original
+    setattr(owner, name, replacement)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .gate import applies
+from .gate import applies, replace_once
 
 #: Marker on the wrapper, so that installing twice wraps once.
 MARKER = "_imc_coalesced"
@@ -34,8 +34,7 @@ def install() -> bool:
         return False
     import panel.io.document as panel_document
 
-    if not getattr(panel_document.dispatch_tornado, MARKER, False):
-        panel_document.dispatch_tornado = coalesced(panel_document.dispatch_tornado)
+    replace_once(panel_document, "dispatch_tornado", MARKER, coalesced)
     return True
 
 
@@ -49,8 +48,7 @@ def coalesced(dispatch: Any) -> Any:
     Examples
     --------
     >>> import panel.io.document as panel_document
-    >>> wrapped = coalesced(panel_document.dispatch_tornado)
-    >>> wrapped.__wrapped__ is panel_document.dispatch_tornado
+    >>> callable(coalesced(panel_document.dispatch_tornado))
     True
     """
     from tornado.concurrent import Future, chain_future
@@ -80,6 +78,4 @@ def coalesced(dispatch: Any) -> Any:
             written.set_exception(err)
         return futures
 
-    setattr(dispatch_coalesced, MARKER, True)
-    dispatch_coalesced.__wrapped__ = dispatch  # type: ignore[attr-defined]
     return dispatch_coalesced

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .gate import applies
+from .gate import applies, replace_once
 
 #: Marker on the replacement, so that installing twice replaces once.
 MARKER = "_imc_mathjax_only_for_tex"
@@ -37,20 +37,18 @@ def install() -> bool:
     if not ACTIVE:
         return False
     from panel.io import resources
-
-    if getattr(resources._panel_use_mathjax, MARKER, False):
-        return True
     from panel.models.markup import HTML as PanelHTML
 
     def needs_mathjax(obj: Any) -> bool:
         text = str(getattr(obj, "text", "") or "")
         return not getattr(obj, "disable_math", False) and any(d in text for d in TEX_DELIMITERS)
 
-    def panel_use_mathjax(roots: Any) -> bool:
-        """Whether a Panel HTML model among ``roots`` holds TeX that MathJax would render."""
-        return bool(resources._any(roots, lambda obj: isinstance(obj, PanelHTML) and needs_mathjax(obj)))
+    def only_for_tex(_panel_test: Any) -> Any:
+        def panel_use_mathjax(roots: Any) -> bool:
+            """Whether a Panel HTML model among ``roots`` holds TeX that MathJax would render."""
+            return bool(resources._any(roots, lambda obj: isinstance(obj, PanelHTML) and needs_mathjax(obj)))
 
-    setattr(panel_use_mathjax, MARKER, True)
-    panel_use_mathjax.__wrapped__ = resources._panel_use_mathjax  # type: ignore[attr-defined]
-    resources._panel_use_mathjax = panel_use_mathjax  # type: ignore[attr-defined]
+        return panel_use_mathjax
+
+    replace_once(resources, "_panel_use_mathjax", MARKER, only_for_tex)
     return True
