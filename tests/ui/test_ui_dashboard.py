@@ -76,6 +76,14 @@ def test_dragging_lambda_changes_the_plot(page, page_log, ui_served):
         time.sleep(0.03)
     page.mouse.up()
     wait_until(lambda: dash.state.lam > lam0 and dash.snapshot.tuning.lam == dash.state.lam, what="λ to grow")
+    settled = []  # the slider's last value may still be on its way (the λ throttle): wait for 0.5 s of quiet
+
+    def quiet() -> bool:
+        settled.append((dash.state.lam, dash.snapshot.tuning.lam))
+        recent = settled[-10:]
+        return len(recent) == 10 and len(set(recent)) == 1 and recent[0][0] == recent[0][1]
+
+    wait_until(quiet, what="λ to settle")
     wait_until(lambda: not np.array_equal(browser_y(page), y0) and
                len(browser_y(page)) == len(dash.plots.setpoint.pid.data["y"]) and
                np.allclose(browser_y(page), dash.plots.setpoint.pid.data["y"]), what="the browser's plot")
